@@ -1,19 +1,29 @@
-"""``hpcevap run | validate | info``. Bad input: one line on stderr, exit status 2, nothing written."""
+"""``hpcevap run | validate | info``. Bad input: one line on stderr, exit status 2, nothing written.
+
+Exit statuses (docs/run-safety.md): 0 complete, 2 bad input or run directory in use, 3 diverged,
+74 a write failed, 75 stopped early (resume, or start again if nothing was written), 130 SIGINT.
+"""
 
 from __future__ import annotations
 
 import argparse
-import shutil
+import os
+import signal
 import sys
 import time
 from pathlib import Path
 
 from hpcevap import __version__
-from hpcevap.errors import SimulationDiverged, UserInputError
+from hpcevap.errors import (
+    EXIT_DIVERGED,
+    EXIT_INCOMPLETE,
+    EXIT_USAGE,
+    EXIT_WRITE_FAILED,
+    OutputWriteError,
+    SimulationDiverged,
+    UserInputError,
+)
 from hpcevap.parallel.rank import is_root
-
-EXIT_USAGE = 2
-EXIT_DIVERGED = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,7 +43,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--device", default="best", help="cpu, cuda, cuda:N or best (default: best present)")
     run.add_argument("--steps", type=int, help="stop at this step number (absolute, also with --resume)")
     run.add_argument("--stop-time", type=float, help="stop at this simulated time [s]")
-    run.add_argument("--out", type=Path, help="run directory (default: runs/<scene name>)")
+    run.add_argument(
+        "--out", type=Path, help="run directory (default: runs/<scene name>-<physics hash, 8 hex>)"
+    )
     run.add_argument(
         "--set",
         dest="overrides",
@@ -95,10 +107,19 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-def _prepare_out(out: Path, scene, *, resume: bool, overwrite: bool) -> None:
-    """Refuse, before anything is written, what would damage an earlier run or cannot be resumed."""
-    from hpcevap.output.checkpoint import CHECKPOINT_NAME, checkpoint_scene_hash
+def default_out(scene) -> Path:
+    """``runs/<name>-<hash>``: the physics hash covers every --set that changes the run, so a job array
+    that forgets --out gets one directory per scene variant, and a resume with a later stop finds it."""
+    return Path("runs") / f"{scene.config.name}-{scene.physics_sha256[:8]}"
 
+
+def _prepare_out(rundir, scene, *, resume: bool, overwrite: bool) -> None:
+    """Refuse, before anything is written, what would damage an earlier run or cannot be resumed; move
+    aside (until the first record of this run is written) what an earlier run left."""
+    from hpcevap.output.checkpoint import CHECKPOINT_NAME, checkpoint_scene_hash
+    from hpcevap.output.rundir import RUN_FILES
+
+    out = rundir.path
     if resume:
         path = out / CHECKPOINT_NAME
         if not path.is_file():
@@ -111,95 +132,200 @@ def _prepare_out(out: Path, scene, *, resume: bool, overwrite: bool) -> None:
                 key="scene_sha256",
             )
         return
-    if out.exists() and not out.is_dir():
-        raise UserInputError("--out exists and is not a directory", file=str(out))
-    earlier = [p for p in ("diagnostics.nc", CHECKPOINT_NAME) if (out / p).exists()]
+    earlier = rundir.holds_run()
     if earlier and not overwrite:
         raise UserInputError(
             f"--out already holds a run ({', '.join(earlier)}); "
             "allowed: --resume, --overwrite or another --out",
             file=str(out),
         )
-    if earlier:
-        for name in ("diagnostics.nc", CHECKPOINT_NAME, "fields.nc", "run.log"):
-            (out / name).unlink(missing_ok=True)
-        shutil.rmtree(out / "fields", ignore_errors=True)
+    if any((out / name).exists() for name in RUN_FILES):
+        rundir.move_aside()
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+class SetupInterrupted(BaseException):
+    """SIGTERM before the run loop: nothing to checkpoint (a BaseException, so no library swallows it)."""
+
+
+class _EarlySignals:
+    """SIGTERM and SIGUSR1 from the first instruction of ``main``: until the run loop takes them over,
+    SIGTERM stops with exit 75 and SIGUSR1 is remembered for the first step; after the loop both wait."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+
+    def __init__(self) -> None:
+        self.usr1 = False
+        self.setup = True
+        self.previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if signum == signal.SIGUSR1:
+            self.usr1 = True
+        elif self.setup:
+            raise SetupInterrupted
+
+    def restore(self) -> None:
+        for s, handler in self.previous.items():
+            signal.signal(s, handler)
+
+
+def cmd_run(args: argparse.Namespace, early: _EarlySignals | None = None) -> int:
     from hpcevap.config import load_scene
+    from hpcevap.output.rundir import RunDirectory
 
     _check_positive(args)
     scene = load_scene(args.scene, args.overrides)
     from hpcevap.model import Model, resolve_device
 
     device = resolve_device(args.device)
-    out = args.out if args.out is not None else Path("runs") / scene.config.name
-    _prepare_out(out, scene, resume=args.resume, overwrite=args.overwrite)
-    talk = is_root() and not args.quiet
-    t0 = time.perf_counter()
-    model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
-    setup_s = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    from hpcevap.simulation import EXIT_INCOMPLETE, Simulation
+    out = args.out if args.out is not None else default_out(scene)
+    rundir = RunDirectory.acquire(out)  # locked before anything is written, released however this ends
+    try:
+        _prepare_out(rundir, scene, resume=args.resume, overwrite=args.overwrite)
+        talk = is_root() and not args.quiet
+        t0 = time.perf_counter()
+        model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
+        setup_s = time.perf_counter() - t0
+        from hpcevap.simulation import Simulation
 
-    with open(out / "run.log", "a", encoding="utf-8") as logfile:
-        tee = _Tee(logfile, sys.stdout if talk else None)
-        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({args.scene}) on {model.device}\n")
-        tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
-        tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
-        tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
-        sim = Simulation(
-            model,
-            out,
-            stop_step=args.steps,
-            stop_time=args.stop_time,
-            progress=talk and sys.stderr.isatty(),
-            log=tee,
-        )
-        if args.resume:
-            sim.resume()
-            tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
-        t1 = time.perf_counter()
-        result = sim.run()
-        wall = time.perf_counter() - t1
-        last = sim.records[-1]
-        tee.write(
-            f"{result.status}: {result.reason} at step {result.step}, t = {result.time:.6g} s, "
-            f"{wall:.2f} s wall\n"
-            f"water budget: total {last['total_water_mass']:.9e} kg, mass_error {last['mass_error']:.3e} kg\n"
-            f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
-        )
+        tee = _Tee(sys.stdout if talk else None)
+        try:
+            name = scene.config.name
+            tee.write(f"hpcevap {__version__}: scene {name!r} ({args.scene}) on {model.device}\n")
+            tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
+            tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
+            tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
+            sim = Simulation(
+                model,
+                out,
+                stop_step=args.steps,
+                stop_time=args.stop_time,
+                progress=talk and sys.stderr.isatty(),
+                log=tee,
+                on_first_record=rundir.commit,
+            )
+            if args.resume:
+                sim.resume()  # verifies the checkpoint; a refusal leaves run.log as it was
+            tee.attach(out / "run.log")
+            if args.resume:
+                tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
+            if early is not None and early.usr1:
+                sim.notice_signal(signal.SIGUSR1)
+            t1 = time.perf_counter()
+            try:
+                result = sim.run()
+            except OutputWriteError as exc:
+                tee.write(f"failed: {exc}\n")
+                raise
+            finally:
+                if early is not None:
+                    early.setup = False
+            wall = time.perf_counter() - t1
+            last = sim.records[-1]
+            tee.write(
+                f"{result.status}: {result.reason} at step {result.step}, t = {result.time:.6g} s, "
+                f"{wall:.2f} s wall\n"
+                f"water budget: total {last['total_water_mass']:.9e} kg, "
+                f"mass_error {last['mass_error']:.3e} kg\n"
+                f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
+            )
+        finally:
+            tee.close()
         return 0 if result.status == "complete" else EXIT_INCOMPLETE
+    finally:
+        rundir.close()
+
+
+def _silence_stdout() -> None:
+    """Point fd 1 at /dev/null, so that what is still buffered for a closed pipe goes nowhere quietly
+    (instead of a BrokenPipeError at interpreter exit)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 class _Tee:
-    def __init__(self, *streams) -> None:
-        self.streams = [s for s in streams if s is not None]
+    """run.log and, unless --quiet, stdout. Neither can fail the run: a closed stdout (``| head -1``)
+    is dropped, and a log the disk refuses stops (the error that matters is raised by the output writers).
+    The log is written unbuffered, so nothing is left in a buffer to fail again at close. Until
+    ``attach`` (after a resume has verified its checkpoint) the log lines wait in memory."""
+
+    def __init__(self, stdout) -> None:
+        self.fd: int | None = None
+        self.pending: list[str] | None = []
+        self.stdout = stdout
+
+    def attach(self, log_path: Path) -> None:
+        self.fd = os.open(log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        text, self.pending = "".join(self.pending or []), None
+        self._log(text)
+
+    def _log(self, text: str) -> None:
+        if self.fd is not None:
+            try:
+                data = memoryview(text.encode())
+                while data:
+                    data = data[os.write(self.fd, data) :]
+            except OSError:
+                os.close(self.fd)
+                self.fd = None
 
     def write(self, text: str) -> None:
-        for s in self.streams:
-            s.write(text)
-            s.flush()
+        if self.pending is not None:
+            self.pending.append(text)
+        else:
+            self._log(text)
+        if self.stdout is not None:
+            try:
+                self.stdout.write(text)
+                self.stdout.flush()
+            except (OSError, ValueError):  # BrokenPipeError, or a closed file
+                self.stdout = None
+                _silence_stdout()
 
     def flush(self) -> None:
-        for s in self.streams:
-            s.flush()
+        return None  # every write is already out
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
 def main(argv: list[str] | None = None) -> int:
+    early = _EarlySignals()  # first: a scheduler may signal at any moment, also during the imports
     try:
         args = _parser().parse_args(argv)
-        return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info}[args.command](args)
+        if args.command == "run":
+            return cmd_run(args, early)
+        return {"validate": cmd_validate, "info": cmd_info}[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationDiverged as exc:
         print(f"hpcevap: diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+    except OutputWriteError as exc:
+        print(f"hpcevap: error: {exc}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
+    except BrokenPipeError:  # stdout closed by the reader (``| head``): what was asked is done
+        _silence_stdout()
+        return 0
+    except OSError as exc:  # creating or locking the run directory, a folder the disk refuses
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"hpcevap: error: {where}cannot write: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
+    except SetupInterrupted:
+        print("hpcevap: SIGTERM during set-up: nothing to resume; start the run again", file=sys.stderr)
+        return EXIT_INCOMPLETE
     except KeyboardInterrupt:
         print("hpcevap: interrupted", file=sys.stderr)
         return 130
+    finally:
+        early.restore()
 
 
 if __name__ == "__main__":

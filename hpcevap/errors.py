@@ -2,6 +2,16 @@
 
 from __future__ import annotations
 
+EXIT_USAGE = 2
+"""Bad input: a scene, an override, a path, a checkpoint that cannot be resumed, a run directory in use."""
+EXIT_DIVERGED = 3
+"""The simulation diverged (NaN or Inf in a monitored quantity)."""
+EXIT_WRITE_FAILED = 74
+"""The filesystem refused a write (full, read-only, no permission); the last checkpoint is intact."""
+EXIT_INCOMPLETE = 75
+"""Stopped early: SIGTERM or the wall-time limit with a checkpoint (resume it), or SIGTERM during set-up
+with nothing to resume (start it again). A batch script requeues on 75."""
+
 
 class UserInputError(Exception):
     """Bad input: a scene, an override, a path. ``str()`` is the one line the user sees."""
@@ -19,3 +29,16 @@ class SceneError(UserInputError):
 
 class SimulationDiverged(RuntimeError):
     """A NaN or Inf appeared in a monitored quantity."""
+
+
+class OutputWriteError(Exception):
+    """The filesystem refused a write (full, read-only, no permission). The CLI prints one line, exits 74."""
+
+    def __init__(self, path: object, exc: OSError) -> None:
+        import errno as _errno
+
+        self.path = str(path)
+        self.errno = exc.errno
+        code = _errno.errorcode.get(exc.errno or 0, "")
+        reason = exc.strerror or exc.__class__.__name__
+        super().__init__(f"{self.path}: cannot write: {reason}" + (f" ({code})" if code else ""))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -16,18 +17,22 @@ from typing import TextIO
 import numpy as np
 
 from hpcevap.coupled import SolverCoupled
-from hpcevap.errors import SimulationDiverged, UserInputError
+from hpcevap.errors import EXIT_INCOMPLETE as EXIT_INCOMPLETE  # the status of an interrupted RunResult
+from hpcevap.errors import OutputWriteError, SimulationDiverged, UserInputError
 from hpcevap.model import Model
-from hpcevap.output.checkpoint import CHECKPOINT_NAME, CheckpointData, read_checkpoint, write_checkpoint
+from hpcevap.output.checkpoint import (
+    CHECKPOINT_NAME,
+    CheckpointData,
+    check_layout,
+    read_checkpoint,
+    write_checkpoint,
+)
 from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
 from hpcevap.output.variables import BUDGET_VARIABLES
 from hpcevap.progress import Progress
 from hpcevap.schedules import IterationInterval
 from hpcevap.system import System
-
-EXIT_INCOMPLETE = 75
-"""Exit status of a run that stopped early with a checkpoint (SIGTERM, wall-time limit): resume it."""
 
 _SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
 
@@ -67,6 +72,7 @@ class Simulation:
         wall_time_limit: float | None = None,
         progress: bool = False,
         log: TextIO | None = None,
+        on_first_record: Callable[[], None] | None = None,
     ) -> None:
         cfg = model.scene.config
         self.model = model
@@ -96,6 +102,8 @@ class Simulation:
         self.fields_schedule = IterationInterval(cfg.output.fields_every_steps)
         self.progress = Progress(stop_step=self.stop_step, stop_time=self.stop_time, enabled=progress)
         self.log = log
+        self.on_first_record = on_first_record
+        """Called once the step-0 record is on disk (``--overwrite`` then drops the earlier run)."""
         self._signal: int | None = None
 
     # -- diagnostics -----------------------------------------------------------------------------------------
@@ -237,9 +245,14 @@ class Simulation:
         import warp as wp
 
         m = self.model
+        expected = {s.name: s.checkpoint_arrays() for s in m.systems}
+        if m.rigids is not None:
+            expected["rigids"] = {"rigid_temperature": m.rigids.rigid_temperature}
+        layout = {n: {k: _layout(a) for k, a in arrays.items()} for n, arrays in expected.items()}
+        check_layout(data, layout, path)
         for system in m.systems:
             system.restore_arrays(data.systems.get(system.name, {}))
-        if m.rigids is not None and "rigids" in data.systems:
+        if m.rigids is not None:
             saved = data.systems["rigids"]["rigid_temperature"]
             wp.copy(m.rigids.rigid_temperature, wp.array(saved, dtype=wp.float32, device=m.device))
         self.step_count, self.time, self.dt = data.step, data.time, data.dt
@@ -250,7 +263,14 @@ class Simulation:
         self.last_rate_time = sim["last_rate_time"]
         self.last_evaporated = sim["last_evaporated"]
         self.last_condensed = sim["last_condensed"]
-        self.records = [r for r in data.records if r.get("_scheduled", 1.0) == 1.0]
+        # At or past the stop the resumed run has nothing to do: the record written at this step stays
+        # (collecting it again would lose the per-record tallies, which a checkpoint does not hold).
+        last = len(data.records) - 1 if self._done() is not None else -1
+        self.records = [
+            r
+            for i, r in enumerate(data.records)
+            if r.get("_scheduled", 1.0) == 1.0 or (i == last and r["step"] == float(self.step_count))
+        ]
 
     # -- the loop --------------------------------------------------------------------------------------------
     def _done(self) -> str | None:
@@ -261,6 +281,10 @@ class Simulation:
         return None
 
     def _on_signal(self, signum: int, frame: object) -> None:
+        self._signal = signum
+
+    def notice_signal(self, signum: int) -> None:
+        """Act on SIGTERM or SIGUSR1 after the next step as if it arrived now (one that came in set-up)."""
         self._signal = signum
 
     def _update_dt(self) -> None:
@@ -287,15 +311,17 @@ class Simulation:
                     self._update_dt()
                 self.check_finite(self.record())
                 self.write_diagnostics("running")
+                if self.on_first_record is not None:
+                    self.on_first_record()
                 if self.fields is not None:
                     self.fields.snapshot(self.step_count, self.time)
             result = self._loop(start)
-        except SimulationDiverged:
-            self.write_diagnostics("failed")
-            raise
         except BaseException:
             if self.records:
-                self.write_diagnostics("failed")
+                try:
+                    self.write_diagnostics("failed")
+                except OutputWriteError:
+                    pass  # the disk refuses even that; the error that stopped the run is what is reported
             raise
         finally:
             self.progress.close()
@@ -368,3 +394,9 @@ class Simulation:
     def _log(self, message: str) -> None:
         if self.log is not None:
             print(message, file=self.log, flush=True)
+
+
+def _layout(a) -> tuple[tuple[int, ...], np.dtype]:
+    """Shape and dtype of a device array as ``numpy()`` (and so a checkpoint) holds it."""
+    host = a.numpy()
+    return tuple(host.shape), host.dtype

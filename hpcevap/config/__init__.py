@@ -141,6 +141,13 @@ def _reject_nonfinite(data: Any, path: str, file: str) -> None:
             _reject_nonfinite(v, f"{path}[{i}]", file)
 
 
+def _one_comment_line(text: str) -> str:
+    """Non-printable characters (newlines included) as escapes, backslashes doubled: reversible."""
+    return "".join(
+        c if c.isprintable() and c != "\\" else c.encode("unicode_escape").decode("ascii") for c in text
+    )
+
+
 def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> LoadedScene:
     """Read, override and validate a scene. Raises ``SceneError`` (one line: file, key, what is allowed)."""
     path = Path(path)
@@ -169,6 +176,7 @@ def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     from hpcevap.config.checks import check_files
 
     check_files(cfg, path.parent, file)
-    full_text = text + "".join(f"\n# --set {o}" for o in overrides)
+    # each override stays one comment line: a newline in a value must not add uncommented TOML
+    full_text = text + "".join(f"\n# --set {_one_comment_line(o)}" for o in overrides)
     digest = hashlib.sha256(full_text.encode()).hexdigest()
     return LoadedScene(cfg, path, full_text, digest, tuple(overrides))

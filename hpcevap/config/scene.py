@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import re
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from hpcevap.config.air import AirConfig
 from hpcevap.config.base import NonNegativeInt, PositiveFloat, PositiveInt, Section, Vec3
@@ -64,8 +65,12 @@ class ThermoConfig(Section):
     """Eq. 12 b: wind coefficient, per m s-1 of air speed; dropped for condensation (Eq. 17)."""
 
 
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
+
+
 class SceneConfig(Section):
     name: str
+    """A name, not a path: it names the default run directory runs/<name>-<hash>."""
     description: str = ""
     seed: NonNegativeInt = 0
     domain: Domain
@@ -79,6 +84,15 @@ class SceneConfig(Section):
     liquid: LiquidConfig | None = None
     surface: SurfaceConfig | None = None
     exchange: ExchangeConfig | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_not_a_path(cls, name: str) -> str:
+        if not _NAME.fullmatch(name):
+            raise ValueError(
+                "must be a name, not a path: 1 to 100 letters, digits and _ . + -, not starting with . + -"
+            )
+        return name
 
     @model_validator(mode="after")
     def _couplings_have_their_systems(self) -> SceneConfig:

@@ -2,39 +2,58 @@
 
 A reader (or a run killed with SIGKILL at any moment) sees either the old complete file or the new
 complete file, never a half-written one.
+
+HDF5 and netCDF build their files in memory and only this module touches the disk: HDF5 that meets a
+full disk while it writes its own file leaves handles it can neither flush nor close, and freeing them
+later crashes the process (h5py issue 914). Here a failed write is an ordinary ``OSError``; the temporary
+file is removed, the target keeps its previous content, and ``OutputWriteError`` names the path.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+import re
 from pathlib import Path
 
+from hpcevap.errors import OutputWriteError
 
-@contextmanager
-def atomic_path(target: Path) -> Iterator[Path]:
-    """Yield a temporary path to write; on success it replaces ``target`` atomically."""
-    target = Path(target)
-    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+TMP_PATTERN = re.compile(r"^\..+\.tmp-(\d+)$")
+"""Names of the temporary files: ``.<target name>.tmp-<pid>``."""
+
+
+def temporary_name(target: Path) -> Path:
+    return target.with_name(f".{target.name}.tmp-{os.getpid()}")
+
+
+def _write_all(fd: int, data: memoryview) -> None:
+    while data:
+        data = data[os.write(fd, data) :]
+
+
+def fsync_directory(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
     try:
-        yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_bytes(target: Path, data: bytes | bytearray | memoryview) -> None:
+    """Replace ``target`` by ``data`` atomically; raise ``OutputWriteError`` if the filesystem refuses."""
+    target = Path(target)
+    tmp = temporary_name(target)
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o666)
         try:
+            _write_all(fd, memoryview(data).cast("B"))
             os.fsync(fd)
         finally:
-            os.close(fd)
+            os.close(fd)  # NFS reports a full disk at close
         os.replace(tmp, target)
-        dfd = os.open(target.parent, os.O_RDONLY)
+        fsync_directory(target.parent)
+    except OSError as exc:
         try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def write_atomic(target: Path, write: Callable[[Path], None]) -> None:
-    with atomic_path(target) as tmp:
-        write(tmp)
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass  # a read-only or vanished folder: nothing was created there
+        raise OutputWriteError(target, exc) from None

@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 
 from hpcevap import __version__
-from hpcevap.output.atomic import write_atomic
+from hpcevap.output.atomic import write_bytes
 
 CF_CONVENTIONS = "CF-1.10"
 TIME_UNITS = "seconds since 2000-01-01 00:00:00"
@@ -64,4 +64,5 @@ def write_dataset(ds: xr.Dataset, path: Path) -> None:
     for name in ds.data_vars:
         if ds[name].dtype.kind == "f":
             encoding[name] = {"_FillValue": None}
-    write_atomic(Path(path), lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
+    # built in memory, written by write_bytes: netCDF/HDF5 never meet a full disk themselves (see atomic.py)
+    write_bytes(Path(path), ds.to_netcdf(engine="netcdf4", encoding=encoding))

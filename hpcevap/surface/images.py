@@ -20,14 +20,22 @@ def chart_values(atlas: Atlas, chart_id: int, values: np.ndarray) -> np.ndarray:
 
 
 def write_grey_png(image: np.ndarray, path: Path) -> Path:
-    """Normalise to the image's own maximum (0 stays black) and write 8-bit greyscale; NaN -> black."""
+    """Normalise to the image's own maximum (0 stays black) and write 8-bit greyscale; NaN -> black.
+    Written atomically, like every output (a killed run leaves the previous picture, not half of one)."""
+    import io
+
     from PIL import Image
+
+    from hpcevap.output.atomic import write_bytes
 
     finite = np.where(np.isfinite(image), image, 0.0)
     top = float(finite.max()) if finite.size else 0.0
     scaled = finite / top if top > 0.0 else finite
-    Image.fromarray(np.round(np.clip(scaled, 0.0, 1.0) * 255.0).astype(np.uint8), mode="L").save(path)
-    return path
+    buffer = io.BytesIO()
+    grey = np.round(np.clip(scaled, 0.0, 1.0) * 255.0).astype(np.uint8)
+    Image.fromarray(grey, mode="L").save(buffer, format="PNG")
+    write_bytes(Path(path), buffer.getbuffer())
+    return Path(path)
 
 
 def chart_file_name(chart_id: int, name: str, prefix: str) -> str:
