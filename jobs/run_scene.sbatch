@@ -4,7 +4,9 @@
 #   sbatch jobs/run_scene.sbatch configs/scenes/drop.toml runs/drop [--set key=value ...]
 #
 # Slurm sends SIGTERM 120 s before the limit (--signal below); hpcevap writes checkpoint.h5 and exits 75,
-# and this script requeues the job, which resumes from the checkpoint. Cost: see docs/performance.md.
+# and this script requeues the job, which resumes from the checkpoint. A SIGTERM during set-up is also 75,
+# with no checkpoint: the requeued job starts again. Exit statuses: docs/run-safety.md. Cost: see
+# docs/performance.md.
 #SBATCH --job-name=hpcevap
 #SBATCH --gpus=1
 #SBATCH --cpus-per-task=4

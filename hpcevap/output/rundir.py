@@ -227,14 +227,15 @@ class RunDirectory:
                     shutil.rmtree(aside, ignore_errors=True)
                 else:
                     self._move_back(aside)
-            if self.created and self._fd is not None:
+            if self.created:
                 others = [p for p in self.path.iterdir() if p.name != LOCK_NAME]
                 if not others:
                     try:  # unlinked while still locked: a run that opened it meanwhile sees another inode
-                        (self.path / LOCK_NAME).unlink(missing_ok=True)
+                        if self._fd is not None:
+                            (self.path / LOCK_NAME).unlink(missing_ok=True)
                         self.path.rmdir()
                     except OSError:
-                        pass  # another run has just made its own lock file here
+                        pass  # another run's lock file is here (it made it, or holds it)
         finally:
             if self._fd is not None:
                 fd, self._fd = self._fd, None

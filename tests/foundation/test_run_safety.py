@@ -273,7 +273,7 @@ def test_a_real_full_filesystem_does_not_crash(tmpfs: Path) -> None:
 def _damage(path: Path, how: str) -> None:
     with h5py.File(path, "r+") as f:
         group = f["systems/air"]
-        key = sorted(group)[0]
+        key = max(sorted(group), key=lambda k: group[k].size)  # a field array, not a scalar
         if how == "missing array":
             del group[key]
         elif how == "flipped bit":
@@ -362,3 +362,23 @@ def test_temporaries_of_dead_runs_are_removed_at_start(tmp_path: Path) -> None:
         p.write_bytes(b"half a file")
     assert _run(out, "--steps", "3", "--resume") == 0
     assert not any(p.exists() for p in stale)
+
+
+def test_texture_pictures_are_replaced_atomically(tmp_path: Path, monkeypatch) -> None:
+    """A picture whose write fails keeps the previous one whole (feddaee wrote PNGs in place)."""
+    import hpcevap.output.atomic as atomic
+    from hpcevap.errors import OutputWriteError
+    from hpcevap.surface.images import write_grey_png
+
+    path = tmp_path / "surface_000_plate.png"
+    write_grey_png(np.eye(8), path)
+    before = path.read_bytes()
+
+    def full_disk(fd: int, data: memoryview) -> None:
+        os.write(fd, data[: len(data) // 2])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(atomic, "_write_all", full_disk)
+    with pytest.raises(OutputWriteError, match="ENOSPC"):
+        write_grey_png(np.ones((8, 8)), path)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == [path.name]
