@@ -10,6 +10,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -156,12 +157,15 @@ class _EarlySignals:
     def __init__(self) -> None:
         self.usr1 = False
         self.setup = True
-        self.previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        self.previous = {}
+        if threading.current_thread() is threading.main_thread():  # Python handles signals only there
+            self.previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
 
     def _handle(self, signum: int, frame: object) -> None:
         if signum == signal.SIGUSR1:
             self.usr1 = True
         elif self.setup:
+            self.setup = False  # once: the exit that follows is not interrupted again
             raise SetupInterrupted
 
     def restore(self) -> None:
@@ -298,6 +302,16 @@ class _Tee:
 def main(argv: list[str] | None = None) -> int:
     early = _EarlySignals()  # first: a scheduler may signal at any moment, also during the imports
     try:
+        return _main(argv, early)
+    except SetupInterrupted:  # also one that came while an error below was being reported
+        print("hpcevap: SIGTERM during set-up: nothing to resume; start the run again", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    finally:
+        early.restore()
+
+
+def _main(argv: list[str] | None, early: _EarlySignals) -> int:
+    try:
         args = _parser().parse_args(argv)
         if args.command == "run":
             return cmd_run(args, early)
@@ -318,14 +332,9 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"hpcevap: error: {where}cannot write: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_WRITE_FAILED
-    except SetupInterrupted:
-        print("hpcevap: SIGTERM during set-up: nothing to resume; start the run again", file=sys.stderr)
-        return EXIT_INCOMPLETE
     except KeyboardInterrupt:
         print("hpcevap: interrupted", file=sys.stderr)
         return 130
-    finally:
-        early.restore()
 
 
 if __name__ == "__main__":

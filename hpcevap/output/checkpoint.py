@@ -13,6 +13,7 @@ so a flipped bit or a hand-edited array is refused rather than resumed.
 from __future__ import annotations
 
 import hashlib
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,9 +59,11 @@ def _dataset(group: h5py.Group, key: str, arr: np.ndarray) -> None:
     group.create_dataset(key, data=arr).attrs["sha256"] = array_sha256(np.asarray(arr))
 
 
-def checkpoint_bytes(data: CheckpointData) -> bytes:
-    """The checkpoint file built in memory (HDF5's core driver: nothing of it reaches the disk here)."""
-    with h5py.File(f"hpcevap-checkpoint-{id(data)}", "w", driver="core", backing_store=False) as f:
+def checkpoint_bytes(data: CheckpointData) -> memoryview:
+    """The checkpoint file built in memory (HDF5 writes into a BytesIO: nothing reaches the disk here;
+    one copy of the state, handed to the atomic writer without another)."""
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
         f.attrs["format"] = FORMAT
         f.attrs["hpcevap_version"] = __version__
         f.attrs["scene_sha256"] = data.scene_sha256
@@ -83,8 +86,7 @@ def checkpoint_bytes(data: CheckpointData) -> bytes:
         for key in keys:
             _dataset(rec, key, np.array([r.get(key, np.nan) for r in data.records], np.float64))
         rec.attrs["count"] = len(data.records)
-        f.flush()
-        return f.id.get_file_image()
+    return buffer.getbuffer()
 
 
 def write_checkpoint(path: Path, data: CheckpointData) -> None:
