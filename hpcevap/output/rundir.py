@@ -163,10 +163,12 @@ class RunDirectory:
                 self._move_back(aside)
 
     def _ours_to_touch(self, pid_text: str) -> bool:
-        """With the lock held every leftover is stale; without locks, only a dead process's."""
-        if not pid_text.isdigit() or int(pid_text) == os.getpid():
+        """Called before this run writes anything: with the lock held every leftover is stale (also one
+        with this pid, which a container may reuse); without locks, only a dead process's."""
+        if not pid_text.isdigit():
             return False
-        return self.locked or not _pid_alive(int(pid_text))
+        pid = int(pid_text)
+        return self.locked or pid == os.getpid() or not _pid_alive(pid)
 
     def clean_temporaries(self) -> list[Path]:
         removed = []

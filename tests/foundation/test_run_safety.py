@@ -212,6 +212,17 @@ def test_out_below_a_regular_file_is_one_line(tmp_path: Path, capsys) -> None:
     assert "not a directory" in _one_line(capsys.readouterr().err)
 
 
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a folder without write permission")
+def test_no_write_permission_is_one_line(tmp_path: Path, capsys) -> None:
+    parent = tmp_path / "locked"
+    parent.mkdir(mode=0o500)
+    try:
+        assert _run(parent / "run", "--steps", "2") == 74
+        assert "Permission denied" in _one_line(capsys.readouterr().err)
+    finally:
+        parent.chmod(0o700)
+
+
 def _can_mount() -> bool:
     return os.geteuid() == 0 and shutil.which("mount") is not None
 
@@ -382,3 +393,18 @@ def test_texture_pictures_are_replaced_atomically(tmp_path: Path, monkeypatch) -
     with pytest.raises(OutputWriteError, match="ENOSPC"):
         write_grey_png(np.ones((8, 8)), path)
     assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+def test_leftovers_with_this_processes_pid_are_stale_too(tmp_path: Path) -> None:
+    """A container reuses pids: an earlier run moved aside under our own pid is still recovered."""
+    out = tmp_path / "run"
+    assert _run(out, "--steps", "2") == 0
+    before = _files(out)
+    aside = out / f"{ASIDE_PREFIX}{os.getpid()}"
+    aside.mkdir()
+    for name in ("diagnostics.nc", "checkpoint.h5"):
+        os.rename(out / name, aside / name)  # as a run with this pid killed right after moving aside
+    (out / f".diagnostics.nc.tmp-{os.getpid()}").write_bytes(b"half")
+    assert _run(out, "--steps", "3", "--resume") == 0
+    assert set(_files(out)) == set(before)
+    _no_temporaries(out)
