@@ -51,9 +51,11 @@ def write_bytes(target: Path, data: bytes | bytearray | memoryview) -> None:
             os.close(fd)  # NFS reports a full disk at close
         os.replace(tmp, target)
         fsync_directory(target.parent)
-    except OSError as exc:
+    except BaseException as exc:  # also a signal's exception mid-write: no temporary file stays
         try:
             tmp.unlink(missing_ok=True)
         except OSError:
             pass  # a read-only or vanished folder: nothing was created there
-        raise OutputWriteError(target, exc) from None
+        if isinstance(exc, OSError):
+            raise OutputWriteError(target, exc) from None
+        raise
