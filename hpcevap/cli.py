@@ -149,20 +149,29 @@ class SetupInterrupted(BaseException):
 
 
 class _EarlySignals:
-    """SIGTERM and SIGUSR1 from the first instruction of ``main``: until the run loop takes them over,
-    SIGTERM stops with exit 75 and SIGUSR1 is remembered for the first step; after the loop both wait."""
+    """SIGTERM and SIGUSR1 from the first instruction of ``main``: until the Simulation exists, SIGTERM
+    stops with exit 75 and SIGUSR1 is remembered for the first step; from then on both go to the
+    Simulation (which acts on them after its next step), so none falls between two handlers."""
 
     SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
 
     def __init__(self) -> None:
         self.usr1 = False
         self.setup = True
+        self.sim = None
         self.previous = {}
         if threading.current_thread() is threading.main_thread():  # Python handles signals only there
             self.previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
 
+    def forward_to(self, sim) -> None:
+        self.sim = sim
+        if self.usr1:
+            sim.notice_signal(signal.SIGUSR1)
+
     def _handle(self, signum: int, frame: object) -> None:
-        if signum == signal.SIGUSR1:
+        if self.sim is not None:
+            self.sim.notice_signal(signum)
+        elif signum == signal.SIGUSR1:
             self.usr1 = True
         elif self.setup:
             self.setup = False  # once: the exit that follows is not interrupted again
@@ -208,22 +217,19 @@ def cmd_run(args: argparse.Namespace, early: _EarlySignals | None = None) -> int
                 log=tee,
                 on_first_record=rundir.commit,
             )
+            if early is not None:
+                early.forward_to(sim)
             if args.resume:
                 sim.resume()  # verifies the checkpoint; a refusal leaves run.log as it was
             tee.attach(out / "run.log")
             if args.resume:
                 tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
-            if early is not None and early.usr1:
-                sim.notice_signal(signal.SIGUSR1)
             t1 = time.perf_counter()
             try:
                 result = sim.run()
             except OutputWriteError as exc:
                 tee.write(f"failed: {exc}\n")
                 raise
-            finally:
-                if early is not None:
-                    early.setup = False
             wall = time.perf_counter() - t1
             last = sim.records[-1]
             tee.write(

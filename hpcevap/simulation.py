@@ -281,11 +281,13 @@ class Simulation:
         return None
 
     def _on_signal(self, signum: int, frame: object) -> None:
-        self._signal = signum
+        self.notice_signal(signum)
 
     def notice_signal(self, signum: int) -> None:
-        """Act on SIGTERM or SIGUSR1 after the next step as if it arrived now (one that came in set-up)."""
-        self._signal = signum
+        """Act on SIGTERM or SIGUSR1 after the next step, as if it arrived now (also one that came before
+        the loop); a SIGUSR1 does not hide a SIGTERM that is still pending."""
+        if self._signal != signal.SIGTERM:
+            self._signal = signum
 
     def _update_dt(self) -> None:
         bounds = [b for s in self.model.systems if (b := s.max_stable_dt()) is not None]
