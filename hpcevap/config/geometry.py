@@ -34,6 +34,21 @@ class TextureConfig(Section):
     """Texels emit liquid particles at Poisson-disk seeding positions (paper §6.3)."""
 
 
+class Wetting(Section):
+    """Contact angles of the rendered liquid surface on this rigid (paper §7, Eqs. 22, 23; rendering only).
+
+    The paper gives no values: 90 degrees is what its extruded footprint (Eq. 21) alone gives, and
+    A = 45 deg (m s-1)^(-1/3) turns a drop sliding at 0.1 m s-1 to 69 (receding) and 111 (advancing) degrees.
+    """
+
+    static_contact_angle_deg: Annotated[float, Field(gt=0.0, lt=180.0)] = 90.0
+    """alpha_base [deg]"""
+    advancing_coefficient_deg: NonNegativeFloat = 45.0
+    """A_adv [deg (m s-1)^(-1/3)]: alpha_adv(v) = 90 deg + A_adv |v|^(1/3)"""
+    receding_coefficient_deg: NonNegativeFloat = 45.0
+    """A_rec [deg (m s-1)^(-1/3)]: alpha_rec(v) = 90 deg - A_rec |v|^(1/3)"""
+
+
 class RigidBase(Section):
     name: str = "rigid"
     temperature_K: TemperatureK = ZERO_CELSIUS_K + 20.0
@@ -41,6 +56,7 @@ class RigidBase(Section):
     """Hold the temperature (a hot plate, a cold mirror) instead of letting it evolve by conduction."""
     material: Material = Material()
     texture: TextureConfig | None = None
+    wetting: Wetting = Wetting()
 
 
 class Plane(RigidBase):
