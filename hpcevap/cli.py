@@ -55,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
+    from hpcevap.render.command import add_parser as add_render_parser
+
+    add_render_parser(sub)
     return p
 
 
@@ -124,6 +127,7 @@ def _prepare_out(out: Path, scene, *, resume: bool, overwrite: bool) -> None:
         for name in ("diagnostics.nc", CHECKPOINT_NAME, "fields.nc", "run.log"):
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(out / "fields", ignore_errors=True)
+        shutil.rmtree(out / "frames", ignore_errors=True)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -190,7 +194,10 @@ class _Tee:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info}[args.command](args)
+        from hpcevap.render.command import cmd_render
+
+        commands = {"run": cmd_run, "validate": cmd_validate, "info": cmd_info, "render": cmd_render}
+        return commands[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -94,6 +94,12 @@ class Simulation:
         self.dt_schedule = IterationInterval(cfg.time.adaptive_every_steps if self.adaptive else 0)
         self.fields = FieldWriter(self.out_dir, model) if cfg.output.fields_every_steps else None
         self.fields_schedule = IterationInterval(cfg.output.fields_every_steps)
+        self.frames = None
+        if cfg.output.frames_every_steps:
+            from hpcevap.render.frames import FrameWriter
+
+            self.frames = FrameWriter(self.out_dir, model, render_images=cfg.output.render_images)
+        self.frames_schedule = IterationInterval(cfg.output.frames_every_steps)
         self.progress = Progress(stop_step=self.stop_step, stop_time=self.stop_time, enabled=progress)
         self.log = log
         self._signal: int | None = None
@@ -289,6 +295,8 @@ class Simulation:
                 self.write_diagnostics("running")
                 if self.fields is not None:
                     self.fields.snapshot(self.step_count, self.time)
+                if self.frames is not None:
+                    self.frames.snapshot(self.step_count, self.time)
             result = self._loop(start)
         except SimulationDiverged:
             self.write_diagnostics("failed")
@@ -321,6 +329,8 @@ class Simulation:
                 reason = self._should_stop_early()
             if self.fields is not None and self.fields_schedule(self.step_count, self.time):
                 self.fields.snapshot(self.step_count, self.time)
+            if self.frames is not None and self.frames_schedule(self.step_count, self.time):
+                self.frames.snapshot(self.step_count, self.time)
             if self.checkpoint_schedule(self.step_count, self.time):
                 self.checkpoint()
             if self._signal is not None:

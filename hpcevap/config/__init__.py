@@ -45,6 +45,8 @@ class LoadedScene:
         data = self.config.model_dump(mode="json", exclude={"output": True, "description": True})
         for key in ("steps", "stop_time_s", "wall_time_limit_s"):
             data["time"].pop(key, None)
+        for rigid in data.get("rigid", []):
+            rigid.pop("wetting", None)  # contact angles of the rendered surface only (paper §7)
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 

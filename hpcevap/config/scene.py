@@ -52,6 +52,10 @@ class OutputConfig(Section):
     """0 = only at the end and on SIGTERM/SIGUSR1."""
     fields_every_steps: NonNegativeInt = 0
     """Field snapshots (fields.nc); 0 = none."""
+    frames_every_steps: NonNegativeInt = 0
+    """Particle and texel frames (frames/, VTKHDF, what ``hpcevap render`` draws); 0 = none."""
+    render_images: bool = False
+    """Also ray-cast a picture of each frame during the run (render/, paper §7)."""
     nan_check_every_steps: PositiveInt = 10
 
 

@@ -304,7 +304,7 @@ def write_ply(path: Path, mesh: TriangleMesh) -> Path:
     f["n"] = 3
     f["idx"] = mesh.triangles
     header = (
-        "ply\nformat binary_little_endian 1.0\ncomment hpcevap liquid surface (Hochstetter & Kolb 2017, §7)\n"
+        "ply\nformat binary_little_endian 1.0\ncomment hpcevap liquid surface (Hochstetter and Kolb 2017)\n"
         f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
         "property float nx\nproperty float ny\nproperty float nz\n"
         f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
