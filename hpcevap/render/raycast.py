@@ -177,14 +177,21 @@ def cast(mesh: wp.uint64, enabled: int, o: wp.vec3, d: wp.vec3, far: float) -> H
 
 
 @wp.func
-def environment(d: wp.vec3, lights: LightsW) -> wp.vec3:
+def sky(d: wp.vec3, lights: LightsW) -> wp.vec3:
+    """The sky without the sun (whose light is sampled directly)."""
     if d[2] < 0.0:
         return lights.ground
     t = wp.sqrt(d[2])
-    sky = (1.0 - t) * lights.horizon + t * lights.zenith
+    return (1.0 - t) * lights.horizon + t * lights.zenith
+
+
+@wp.func
+def environment(d: wp.vec3, lights: LightsW) -> wp.vec3:
+    """What a ray leaving the scene sees: the sky and the sun's disc, its radiance held at 8x the sun's
+    irradiance (not the ~1e2 x of a 6 degree disc: a glint would be all a sample shows)."""
     if wp.dot(d, lights.sun) > lights.cos_sun:
-        sky = sky + wp.vec3(lights.sun_radiance * 8.0)
-    return sky
+        return sky(d, lights) + wp.vec3(lights.sun_radiance * 8.0)
+    return sky(d, lights)
 
 
 @wp.func
@@ -265,7 +272,7 @@ def local_light(
         sr = wp.sqrt(r1)
         d = basis * wp.vec3(sr * wp.cos(phi), sr * wp.sin(phi), wp.sqrt(wp.max(0.0, 1.0 - r1)))
         vis = occlusion(scene, p + scene.eps * n, d, scene.ao_distance, rigid_kind, face_body)
-        ambient += vis * environment(d, lights)
+        ambient += vis * sky(d, lights)
     ambient = ambient / float(scene.ao_samples)
     return wp.vec3(lights.sun_radiance * sun) + ambient
 
