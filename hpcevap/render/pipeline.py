@@ -79,6 +79,15 @@ class RenderJob:
         self.lights = default_lights(cfg.name)
         self.written: list[tuple[int, float, Path]] = []
         self.meshes: list[tuple[str, float]] = []
+        series = self.out_dir / "liquid.vtkhdf.series"
+        if series.is_file():  # a resumed run or a second call adds to the frames drawn before
+            try:
+                files = json.loads(series.read_text(encoding="utf-8"))["files"]
+                self.meshes = [
+                    (e["name"], float(e["time"])) for e in files if (self.out_dir / e["name"]).is_file()
+                ]
+            except (OSError, ValueError, KeyError, TypeError):
+                self.meshes = []
         self.timings: list[dict[str, float]] = []
 
     def _camera(self, frame: FrameData) -> Camera:

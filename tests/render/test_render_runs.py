@@ -215,3 +215,33 @@ def test_render_bad_input(drop_run: Path, tmp_path: Path, capsys) -> None:
     assert main(["render", str(drop_run), "--size", "4x4"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 4 and all(line.startswith("hpcevap: error:") for line in err)
+
+
+def test_pictures_during_a_run(tmp_path: Path) -> None:
+    """output.render_images draws each frame while the run goes on, resumed runs append to frames.json."""
+    out = tmp_path / "run"
+    base = [
+        "run",
+        str(SCENES / "drop.toml"),
+        "--device",
+        "cpu",
+        "--out",
+        str(out),
+        "--quiet",
+        *DROP,
+        "--set",
+        "output.frames_every_steps=2",
+        "--set",
+        "output.render_images=true",
+    ]
+    assert main([*base, "--steps", "2"]) == 0
+    assert main([*base, "--steps", "4", "--resume"]) == 0
+    assert sorted(p.name for p in (out / "render").glob("frame_*.png")) == [
+        "frame_00000000.png",
+        "frame_00000002.png",
+        "frame_00000004.png",
+    ]
+    index = json.loads((out / "frames" / "frames.json").read_text())
+    assert [e["step"] for e in index["frames"]] == [0, 2, 4]
+    series = json.loads((out / "render" / "liquid.vtkhdf.series").read_text())
+    assert [e["name"] for e in series["files"]] == [f"liquid_{k:08d}.vtkhdf" for k in (0, 2, 4)]
