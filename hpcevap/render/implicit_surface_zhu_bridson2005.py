@@ -62,6 +62,17 @@ MODE_FOOTPRINT = 1
 MODE_DYNAMIC = 2
 
 
+def hash_grid_for(points: np.ndarray, cell: float, device: str) -> wp.HashGrid:
+    """A ``wp.HashGrid`` with about one hashed cell per cell of the points' box (at most 2^24 in all), so
+    that flat point sets (texels of a plane) and long ones do not fold many cells onto one."""
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    extent = np.ptp(pts, axis=0) if len(pts) else np.zeros(3)
+    dims = np.clip(np.ceil(extent / max(cell, 1e-12)).astype(np.int64) + 1, 1, 1024)
+    while int(np.prod(dims)) > 1 << 24:
+        dims = np.maximum(dims // 2, 1)
+    return wp.HashGrid(*(int(d) for d in dims), device=device)
+
+
 def particle_radius_factor() -> float:
     """r_i / (s w_i^(1/3)): the radius of a sphere holding one particle's volume s^3."""
     return (3.0 / (4.0 * math.pi)) ** (1.0 / 3.0)
@@ -353,7 +364,7 @@ class _Inputs:
         self.pr = wp.array(r.astype(np.float32), dtype=float, device=device)
         self.pkr = wp.array(np.maximum(kr, 1e-12).astype(np.float32), dtype=float, device=device)
         self.pv = wp.array(np.asarray(v, np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
-        self.grid = wp.HashGrid(128, 128, 128, device=device)
+        self.grid = hash_grid_for(particles.x, self.kr_max, device)
         self.grid.build(self.px, self.kr_max)
         count = shapes.count if shapes is not None else 0
         self.shapes = shapes.shapes if shapes is not None else wp.empty(0, dtype=RigidShape, device=device)

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from hpcevap.render.implicit_surface_zhu_bridson2005 import hash_grid_for
+
 __all__ = ["Camera", "Frame", "Lights", "Material", "RenderSettings", "SceneGeometry", "render", "to_srgb8"]
 
 KIND_DIFFUSE = 0
@@ -374,15 +376,20 @@ def render_kernel(
                     first_hit[tid] = p
                     first_wet[tid] = wet
                 if kind == 2:
-                    # glass: a dielectric with fog on it
+                    # glass: a dielectric with fog on it; where the liquid ends on it (clipped at its
+                    # surface, so the two coincide) the medium beyond is water, not air
                     front = wp.dot(d, ng) < 0.0
+                    touching = t_l <= t_r + 4.0 * scene.eps
+                    outside = 1.0
+                    if touching:
+                        outside = WATER_IOR_C
                     n = ng
-                    eta_i = 1.0
+                    eta_i = outside
                     eta_t = rigid_ior[body]
                     if not front:
                         n = -ng
                         eta_i = rigid_ior[body]
-                        eta_t = 1.0
+                        eta_t = outside
                     if wet > 0.0 and front:
                         light = local_light(scene, lights, p, n, state, rigid_kind, face_body)
                         radiance += wet * wp.cw_mul(through, 0.85 * light)
@@ -399,7 +406,13 @@ def render_kernel(
                         eta = eta_i / eta_t
                         k = 1.0 - eta * eta * (1.0 - cos_i * cos_i)
                         d = wp.normalize(eta * d + (eta * cos_i - wp.sqrt(k)) * n)
-                        o = p - scene.eps * n
+                        if touching:
+                            o = p - 6.0 * scene.eps * n  # past both surfaces
+                            in_water = 0
+                            if not front:
+                                in_water = 1
+                        else:
+                            o = p - scene.eps * n
                     continue
                 n = ng
                 if wp.dot(d, n) > 0.0:
@@ -575,8 +588,8 @@ def render(
         tx = arr(geometry.texel_x.astype(np.float32), wp.vec3)
         tw = arr(wet.astype(np.float32), float)
         tb = arr(geometry.texel_body.astype(np.int32), wp.int32)
-        grid = wp.HashGrid(128, 128, 128, device=device)
         scene.texel_radius = float(1.5 * geometry.texel_size_m)
+        grid = hash_grid_for(geometry.texel_x, scene.texel_radius, device)
         grid.build(tx, scene.texel_radius)
         keep.append(grid)
         scene.texels = grid.id
