@@ -107,7 +107,10 @@ class WallCorrection:
     mode: int = MODE_DYNAMIC
     """0: Zhu & Bridson only; 1: extruded footprint (d = 0); 2: footprint + dynamic contact angle"""
     restrict: bool = True
-    """apply only where |xbar - xbar_p| < rbar (paper §7; Fig. 3 omits it)"""
+    """apply only where |xbar - xbar_p| < rbar + contact_offset_m (paper §7; Fig. 3 omits it)"""
+    contact_offset_m: float = 0.0
+    """how much farther from a rigid than touching (r) the liquid's resting particles sit [m]: the Akinci
+    boundary holds the first layer at the rest clearance (~1.05 s), not at r = 0.62 s"""
     clip: bool = True
     """no liquid inside rigids: phi >= -sdf"""
     printed_eq21: bool = False
@@ -127,6 +130,7 @@ class WallParams:
     printed: int
     count: int
     max_dist: float
+    contact_offset: float
 
 
 @wp.func
@@ -199,7 +203,7 @@ def liquid_phi(
             if wp.abs(ds) < wp.abs(big_d):
                 big_d = ds
                 best = s
-        if best >= 0 and (walls.restrict == 0 or wp.abs(big_d) < rbar):
+        if best >= 0 and (walls.restrict == 0 or wp.abs(big_d) < rbar + walls.contact_offset):
             n = sdf_gradient(shapes[best], xbar, 0.05 * rbar, walls.max_dist)
             xbar_p = xbar - big_d * n
             cos_b = float(0.0)  # noqa: UP018 (Warp: a variable changed inside a dynamic loop must not be a literal)
@@ -384,6 +388,7 @@ class _Inputs:
         w.printed = int(correction.printed_eq21)
         w.count = int(count)
         w.max_dist = 10.0 * self.kr_max
+        w.contact_offset = float(correction.contact_offset_m)
         self.walls = w
 
     def args(self) -> list:

@@ -38,11 +38,26 @@ CELL_FRACTION = 0.25
 to ~1 % of its radius."""
 
 
-def correction_for(rigids: list, mode: int = MODE_DYNAMIC) -> WallCorrection:
+def liquid_rest_clearance(scene) -> float:
+    """Distance from a rigid surface at which the liquid's first layer rests [m], as the liquid places it
+    (``liquid.initial.rest_clearance``: ~1.05 s with the Akinci boundary), 0 without a liquid."""
+    cfg = scene.config
+    if cfg.liquid is None or not cfg.rigid:
+        return 0.0
+    s = cfg.liquid.particle_spacing_m
+    if cfg.liquid.wall_clearance_factor is not None:
+        return cfg.liquid.wall_clearance_factor * s
+    from hpcevap.liquid.initial import rest_clearance
+
+    return rest_clearance(s, cfg.liquid.support_radius_factor * s, cfg.rigid_particle_spacing_m or s)
+
+
+def correction_for(rigids: list, mode: int = MODE_DYNAMIC, contact_offset_m: float = 0.0) -> WallCorrection:
     """Eq. 21-24 with each rigid's ``[rigid.wetting]`` angles (degrees in the scene, radians here)."""
     return WallCorrection(
         mode=mode,
         restrict=True,
+        contact_offset_m=contact_offset_m,
         static_angle_rad=[math.radians(r.wetting.static_contact_angle_deg) for r in rigids],
         advancing_coefficient=[math.radians(r.wetting.advancing_coefficient_deg) for r in rigids],
         receding_coefficient=[math.radians(r.wetting.receding_coefficient_deg) for r in rigids],
@@ -69,7 +84,9 @@ class RenderJob:
         rigids = list(cfg.rigid)
         self.rigids = rigids
         self.shapes = DeviceShapes(rigids, self.scene.directory, self.device) if rigids else None
-        self.correction = correction_for(rigids, MODE_DYNAMIC if self.corrected else MODE_PLAIN)
+        self.correction = correction_for(
+            rigids, MODE_DYNAMIC if self.corrected else MODE_PLAIN, liquid_rest_clearance(self.scene)
+        )
         self.rigid_v, self.rigid_f, self.rigid_body = rigid_triangles(rigids, self.scene.directory)
         self.materials = materials(rigids)
         self.spacing = cfg.liquid.particle_spacing_m if cfg.liquid is not None else None

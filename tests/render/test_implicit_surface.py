@@ -117,3 +117,25 @@ def test_deserno_meniscus_is_arc_length() -> None:
     np.testing.assert_allclose(speed[1:-1], 1.0, atol=1e-5)  # central differences, ds = 1e-3
     assert -(y[1] - y[0]) / (x[1] - x[0]) == pytest.approx(math.tan(psi0), rel=2e-3)
     assert y[0] == pytest.approx(2.0 * l * math.sin(psi0 / 2.0))  # Deserno: h0 = 2 l sin(psi0 / 2)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_resting_liquid_touches_the_rigid(device: str) -> None:
+    """Liquid resting as the Akinci boundary holds it, its first layer c = 1.05 s above a plate, reaches the
+    plate with the correction gated at |xbar - xbar_p| < rbar + c, and floats r = 0.62 s below that layer
+    without the offset (the paper's rbar alone, met only by particles within 0.62 s)."""
+    c = 1.05 * S
+    g = np.arange(-3, 4) * S
+    x = np.stack(np.meshgrid(g, g, np.arange(3) * S + c, indexing="ij"), -1).reshape(-1, 3)
+    plate = Plane(shape="plane", point_m=(0, 0, 0), normal=(0, 0, 1), half_size_m=(0.05, 0.05))
+    shapes = DeviceShapes([plate], Path("."), device)
+    particles = SurfaceParticles(x, np.ones(len(x)), S)
+    lowest = []
+    for offset in (0.0, c):
+        corr = WallCorrection(MODE_DYNAMIC, contact_offset_m=offset)
+        mesh = extract_mesh(
+            build_band(particles, S / 4, shapes=shapes, correction=corr, device=device)
+        ).host()
+        lowest.append(mesh.vertices[:, 2].min())
+    assert lowest[0] > 0.3 * S  # a gap under the block: the bottom at ~ c - r
+    assert lowest[1] == pytest.approx(0.0, abs=1e-9)  # clipped at the plate: in contact
