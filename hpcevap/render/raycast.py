@@ -253,7 +253,8 @@ def local_light(
     rigid_kind: wp.array(dtype=wp.int32),
     face_body: wp.array(dtype=wp.int32),
 ) -> wp.vec3:
-    """Lambertian irradiance / pi at p: soft-shadowed sun plus ambient-occluded sky."""
+    """Lambertian irradiance / pi at p: soft-shadowed sun plus ambient-occluded sky. ``state`` is a fresh
+    generator (a Warp function gets a copy: drawing from the caller's would repeat its numbers)."""
     frame = orthonormal(lights.sun)
     sun = float(0.0)  # noqa: UP018 (Warp: a variable changed inside a dynamic loop must not be a literal)
     for _ in range(scene.shadow_samples):
@@ -391,7 +392,9 @@ def render_kernel(
                         eta_i = rigid_ior[body]
                         eta_t = outside
                     if wet > 0.0 and front:
-                        light = local_light(scene, lights, p, n, state, rigid_kind, face_body)
+                        light = local_light(
+                            scene, lights, p, n, wp.rand_init(wp.randi(state)), rigid_kind, face_body
+                        )
                         radiance += wet * wp.cw_mul(through, 0.85 * light)
                         through = (1.0 - wet) * through
                     cos_i = -wp.dot(d, n)
@@ -417,7 +420,7 @@ def render_kernel(
                 n = ng
                 if wp.dot(d, n) > 0.0:
                     n = -n
-                light = local_light(scene, lights, p, n, state, rigid_kind, face_body)
+                light = local_light(scene, lights, p, n, wp.rand_init(wp.randi(state)), rigid_kind, face_body)
                 fog = wet * wp.vec3(0.85)
                 if kind == 1:
                     radiance += wp.cw_mul(through, wp.cw_mul(fog, light))
