@@ -28,7 +28,13 @@ from hpcevap.render.implicit_surface_zhu_bridson2005 import (
 )
 from hpcevap.render.marching_cubes import TriangleMesh, extract_mesh, write_ply
 from hpcevap.render.raycast import Camera, RenderSettings, SceneGeometry, render, to_srgb8
-from hpcevap.render.scene_view import default_camera, default_lights, materials, rigid_triangles
+from hpcevap.render.scene_view import (
+    corner_normals,
+    default_camera,
+    default_lights,
+    materials,
+    rigid_triangles,
+)
 from hpcevap.render.vtkhdf import write_series, write_triangles
 
 __all__ = ["RenderJob", "correction_for"]
@@ -88,6 +94,7 @@ class RenderJob:
             rigids, MODE_DYNAMIC if self.corrected else MODE_PLAIN, liquid_rest_clearance(self.scene)
         )
         self.rigid_v, self.rigid_f, self.rigid_body = rigid_triangles(rigids, self.scene.directory)
+        self.rigid_n = corner_normals(self.rigid_v, self.rigid_f) if len(self.rigid_f) else None
         self.materials = materials(rigids)
         self.spacing = cfg.liquid.particle_spacing_m if cfg.liquid is not None else None
         self.texel_size = 0.0
@@ -181,6 +188,7 @@ class RenderJob:
             frame.texel_water_per_area,
             frame.texel_body,
             self.texel_size,
+            self.rigid_n,
         )
         image = render(geo, cam, self.lights, st, device=self.device)
         timing["render_s"] = image.seconds

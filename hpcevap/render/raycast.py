@@ -95,6 +95,8 @@ class SceneGeometry:
     texel_water_per_area: np.ndarray | None = None
     texel_body: np.ndarray | None = None
     texel_size_m: float = 0.0
+    rigid_corner_normals: np.ndarray | None = None
+    """(m, 3, 3) shading normal at each triangle corner (smooth across a curved rigid's facets); None: flat"""
 
 
 @dataclass
@@ -314,6 +316,7 @@ def render_kernel(
     rigid_kind: wp.array(dtype=wp.int32),
     rigid_albedo: wp.array(dtype=wp.vec3),
     rigid_ior: wp.array(dtype=float),
+    rigid_normals: wp.array(dtype=wp.vec3),
     liquid_normals: wp.array(dtype=wp.vec3),
     liquid_tris: wp.array(dtype=wp.int32),
     texel_x: wp.array(dtype=wp.vec3),
@@ -372,6 +375,14 @@ def render_kernel(
                 body = face_body[qr.face]
                 kind = rigid_kind[body]
                 ng = qr.normal
+                # smooth shading normal, on the side of the facet's
+                ns = wp.normalize(
+                    qr.u * rigid_normals[3 * qr.face]
+                    + qr.v * rigid_normals[3 * qr.face + 1]
+                    + (1.0 - qr.u - qr.v) * rigid_normals[3 * qr.face + 2]
+                )
+                if wp.dot(ns, ng) <= 0.0:
+                    ns = ng
                 wet = texel_wetness(scene, p, body, texel_x, texel_wet, texel_body)
                 if bounce == 0 and sample == 0:
                     first_hit[tid] = p
@@ -384,13 +395,17 @@ def render_kernel(
                     outside = 1.0
                     if touching:
                         outside = WATER_IOR_C
-                    n = ng
+                    n = ns
                     eta_i = outside
                     eta_t = rigid_ior[body]
                     if not front:
-                        n = -ng
+                        n = -ns
                         eta_i = rigid_ior[body]
                         eta_t = outside
+                    if wp.dot(d, n) > 0.0:  # smooth normal past the silhouette: the facet's
+                        n = ng
+                        if not front:
+                            n = -ng
                     if wet > 0.0 and front:
                         light = local_light(
                             scene, lights, p, n, wp.rand_init(wp.randi(state)), rigid_kind, face_body
@@ -417,9 +432,13 @@ def render_kernel(
                         else:
                             o = p - scene.eps * n
                     continue
-                n = ng
+                n = ns
+                if wp.dot(d, ng) > 0.0:
+                    n = -ns
                 if wp.dot(d, n) > 0.0:
-                    n = -n
+                    n = ng
+                    if wp.dot(d, n) > 0.0:
+                        n = -ng
                 light = local_light(scene, lights, p, n, wp.rand_init(wp.randi(state)), rigid_kind, face_body)
                 fog = wet * wp.vec3(0.85)
                 if kind == 1:
@@ -575,6 +594,16 @@ def render(
     kind = arr(np.array([m.kind for m in mats], np.int32), wp.int32)
     albedo = arr(np.array([m.albedo for m in mats], np.float32), wp.vec3)
     ior = arr(np.array([m.ior for m in mats], np.float32), float)
+    if scene.has_rigid:
+        corner = geometry.rigid_corner_normals
+        if corner is None:
+            t = geometry.rigid_vertices[geometry.rigid_triangles]
+            fn = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+            fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
+            corner = np.repeat(fn[:, None], 3, axis=1)
+        rn = arr(np.asarray(corner, np.float32).reshape(-1, 3), wp.vec3)
+    else:
+        rn = dummy_mesh_pts
     face_body = arr(
         np.asarray(geometry.rigid_face_body, np.int32).reshape(-1)
         if scene.has_rigid
@@ -615,6 +644,7 @@ def render(
             kind,
             albedo,
             ior,
+            rn,
             ln,
             lt,
             tx,

@@ -18,7 +18,14 @@ from hpcevap.errors import UserInputError
 from hpcevap.geometry.shapes import load_rigid_mesh, plane_frame, plane_thickness, signed_distance
 from hpcevap.render.raycast import KIND_DIELECTRIC, KIND_DIFFUSE, KIND_MIRROR, Camera, Lights, Material
 
-__all__ = ["default_camera", "default_lights", "materials", "parse_camera", "rigid_triangles"]
+__all__ = [
+    "corner_normals",
+    "default_camera",
+    "default_lights",
+    "materials",
+    "parse_camera",
+    "rigid_triangles",
+]
 
 SEGMENTS = 128
 """Facets around a sphere or a glass: at 128 the facet normals are within 1.4 degrees of the surface's."""
@@ -31,6 +38,8 @@ SCENE_CAMERAS: dict[str, Camera] = {
     # the steamed mirror from the front and above, the whole 10 cm pane in view (Figs. 5, 7)
     "sca_logo_tex": Camera(eye=(0.08, -0.045, 0.17), target=(0.08, 0.075, 0.01), fov_deg=42.0),
     "sca_logo": Camera(eye=(0.08, -0.045, 0.17), target=(0.08, 0.075, 0.01), fov_deg=42.0),
+    # the glass from the side, a little above its rim, the steam coming from the left (Fig. 8)
+    "glass": Camera(eye=(0.112, -0.105, 0.115), target=(0.112, 0.112, 0.045), fov_deg=30.0),
 }
 SCENE_LIGHTS: dict[str, Lights] = {}
 
@@ -112,6 +121,33 @@ def rigid_triangles(rigids: list, scene_dir: Path) -> tuple[np.ndarray, np.ndarr
     if not verts:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int32)
     return np.concatenate(verts), np.concatenate(tris), np.concatenate(body)
+
+
+CREASE_DEG = 30.0
+"""Facets meeting at less than this share a smoothed normal; sharper edges (a box, a rim) stay sharp."""
+
+
+def corner_normals(vertices: np.ndarray, triangles: np.ndarray, crease_deg: float = CREASE_DEG) -> np.ndarray:
+    """(m, 3, 3) shading normals: per corner, the area-weighted mean of the normals of the faces around the
+    vertex that lie within ``crease_deg`` of this face (so revolved shapes refract smoothly)."""
+    t = vertices[triangles]
+    fn = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])  # |fn| = 2 area: area weighting
+    unit = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
+    out = np.repeat(unit[:, None], 3, axis=1)
+    flat = out.reshape(-1, 3)
+    corners = triangles.reshape(-1)
+    face_of = np.repeat(np.arange(len(triangles)), 3)
+    order = np.argsort(corners, kind="stable")
+    bounds = np.flatnonzero(np.diff(corners[order])) + 1
+    cos_crease = np.cos(np.radians(crease_deg))
+    for group in np.split(order, bounds):
+        faces = face_of[group]
+        if len(faces) < 2:
+            continue
+        close = unit[faces] @ unit[faces].T >= cos_crease  # which neighbours each corner averages
+        summed = close.astype(np.float64) @ fn[faces]
+        flat[group] = summed / np.maximum(np.linalg.norm(summed, axis=1, keepdims=True), 1e-30)
+    return out
 
 
 def materials(rigids: list) -> list[Material]:
