@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
+    from hpcevap.render.command import add_parser as add_render_parser
+
+    add_render_parser(sub)
     return p
 
 
@@ -321,7 +324,10 @@ def _main(argv: list[str] | None, early: _EarlySignals) -> int:
         args = _parser().parse_args(argv)
         if args.command == "run":
             return cmd_run(args, early)
-        return {"validate": cmd_validate, "info": cmd_info}[args.command](args)
+        from hpcevap.render.command import cmd_render
+
+        commands = {"validate": cmd_validate, "info": cmd_info, "render": cmd_render}
+        return commands[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
