@@ -11,8 +11,10 @@ file is removed, the target keeps its previous content, and ``OutputWriteError``
 
 from __future__ import annotations
 
+import io
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 from hpcevap.errors import OutputWriteError
@@ -59,3 +61,15 @@ def write_bytes(target: Path, data: bytes | bytearray | memoryview) -> None:
         if isinstance(exc, OSError):
             raise OutputWriteError(target, exc) from None
         raise
+
+
+def write_buffered(target: Path, write: Callable[[io.BytesIO], None]) -> None:
+    """Let ``write`` fill an in-memory file (h5py, PIL and imageio all take one), then replace ``target``
+    by it with ``write_bytes``: no library but this module writes to the disk."""
+    buffer = io.BytesIO()
+    write(buffer)
+    write_bytes(target, buffer.getbuffer())
+
+
+def write_text(target: Path, text: str) -> None:
+    write_bytes(target, text.encode("utf-8"))

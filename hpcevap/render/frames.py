@@ -23,7 +23,7 @@ import h5py
 import numpy as np
 
 from hpcevap.errors import UserInputError
-from hpcevap.output.atomic import write_atomic
+from hpcevap.output.atomic import write_text
 from hpcevap.render.vtkhdf import write_points, write_series
 
 __all__ = ["FrameData", "FrameWriter", "read_frames"]
@@ -142,9 +142,7 @@ class FrameWriter:
             "scene_name": scene.config.name,
             "frames": self.frames,
         }
-        write_atomic(
-            self.dir / INDEX, lambda tmp: tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
-        )
+        write_text(self.dir / INDEX, json.dumps(doc, indent=1))
         write_series(self.dir / "particles.vtkhdf.series", [(e["particles"], e["time"]) for e in self.frames])
         tex = [(e["texels"], e["time"]) for e in self.frames if "texels" in e]
         if tex:

@@ -297,7 +297,7 @@ def extract_mesh(band: Band) -> DeviceMesh:
 
 def write_ply(path: Path, mesh: TriangleMesh) -> Path:
     """Binary little-endian PLY with vertex normals (float32) and int32 triangle lists."""
-    from hpcevap.output.atomic import write_atomic
+    from hpcevap.output.atomic import write_bytes
 
     v = np.ascontiguousarray(np.hstack([mesh.vertices, mesh.normals]).astype("<f4"))
     f = np.empty(len(mesh.triangles), dtype=[("n", "u1"), ("idx", "<i4", (3,))])
@@ -310,13 +310,7 @@ def write_ply(path: Path, mesh: TriangleMesh) -> Path:
         f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
 
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as fh:
-            fh.write(header.encode("ascii"))
-            fh.write(v.tobytes())
-            fh.write(f.tobytes())
-
-    write_atomic(Path(path), write)
+    write_bytes(Path(path), header.encode("ascii") + v.tobytes() + f.tobytes())
     return Path(path)
 
 

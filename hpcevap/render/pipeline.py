@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from hpcevap.output.atomic import write_atomic
+from hpcevap.output.atomic import write_buffered, write_text
 from hpcevap.render.frames import FrameData
 from hpcevap.render.implicit_surface_zhu_bridson2005 import (
     MODE_DYNAMIC,
@@ -196,7 +196,7 @@ class RenderJob:
         self.timings.append(timing)
         png = self.out_dir / f"frame_{tag}.png"
         rgb8 = to_srgb8(image.rgb)
-        write_atomic(png, lambda tmp: Image.fromarray(rgb8).save(tmp, format="PNG"))
+        write_buffered(png, lambda buf: Image.fromarray(rgb8).save(buf, format="PNG"))
         self.last_frame = image
         self.written.append((frame.step, frame.time, png))
         return png
@@ -207,7 +207,7 @@ class RenderJob:
         doc = json.dumps(
             {"device": self.device, "corrected": self.corrected, "frames": self.timings}, indent=1
         )
-        write_atomic(self.out_dir / "timings.json", lambda tmp: tmp.write_text(doc, encoding="utf-8"))
+        write_text(self.out_dir / "timings.json", doc)
 
     def finish(self, fps: float = 10.0) -> Path | None:
         """Series, timings and, with more than one frame, ``animation.gif``."""
@@ -218,7 +218,7 @@ class RenderJob:
 
         frames = [iio.imread(p) for _, _, p in sorted(self.written)]
         gif = self.out_dir / "animation.gif"
-        write_atomic(
-            gif, lambda tmp: iio.imwrite(tmp, frames, extension=".gif", duration=1000.0 / fps, loop=0)
+        write_buffered(
+            gif, lambda buf: iio.imwrite(buf, frames, extension=".gif", duration=1000.0 / fps, loop=0)
         )
         return gif

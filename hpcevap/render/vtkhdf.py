@@ -17,13 +17,14 @@ Every file is written atomically, so a reader during a run sees complete frames 
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from hpcevap.output.atomic import write_atomic
+from hpcevap.output.atomic import write_buffered, write_text
 
 __all__ = ["write_image_data", "write_points", "write_series", "write_triangles"]
 
@@ -65,8 +66,8 @@ def _polydata(
     points = np.asarray(points, np.float64).reshape(-1, 3)
     empty = (np.zeros(1, np.int64), np.zeros(0, np.int64))
 
-    def write(tmp: Path) -> None:
-        with h5py.File(tmp, "w") as f:
+    def write(buf: io.BytesIO) -> None:
+        with h5py.File(buf, "w") as f:
             root = _root(f, "PolyData")
             root.create_dataset("NumberOfPoints", data=np.array([len(points)], np.int64))
             root.create_dataset("Points", data=points, compression="gzip", compression_opts=1, shuffle=True)
@@ -82,7 +83,7 @@ def _polydata(
             _field_data(root, time, step)
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, write)
+    write_buffered(path, write)
     return path
 
 
@@ -128,8 +129,8 @@ def write_image_data(
     arrays = {k: np.asarray(v) for k, v in cell_data.items()}
     shape = next(iter(arrays.values())).shape[:3]
 
-    def write(tmp: Path) -> None:
-        with h5py.File(tmp, "w") as f:
+    def write(buf: io.BytesIO) -> None:
+        with h5py.File(buf, "w") as f:
             root = _root(f, "ImageData")
             root.attrs.create("WholeExtent", np.array([0, shape[0], 0, shape[1], 0, shape[2]], np.int64))
             root.attrs.create("Origin", np.asarray(origin, np.float64))
@@ -146,7 +147,7 @@ def write_image_data(
             _field_data(root, time, step)
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(Path(path), write)
+    write_buffered(Path(path), write)
     return Path(path)
 
 
@@ -154,8 +155,5 @@ def write_series(path: Path, entries: list[tuple[str, float]]) -> Path:
     """ParaView JSON file series; names relative to the series file."""
     doc = {"file-series-version": "1.0", "files": [{"name": n, "time": float(t)} for n, t in entries]}
 
-    def write(tmp: Path) -> None:
-        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-
-    write_atomic(Path(path), write)
+    write_text(Path(path), json.dumps(doc, indent=1) + "\n")
     return Path(path)
