@@ -52,6 +52,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("scene", type=Path)
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
+    from hpcevap.sweep.cli import add_parser as add_sweep
+
+    add_sweep(sub)
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
@@ -131,33 +134,62 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     _check_positive(args)
     scene = load_scene(args.scene, args.overrides)
-    from hpcevap.model import Model, resolve_device
+    from hpcevap.model import resolve_device
 
     device = resolve_device(args.device)
     out = args.out if args.out is not None else Path("runs") / scene.config.name
     _prepare_out(out, scene, resume=args.resume, overwrite=args.overwrite)
-    talk = is_root() and not args.quiet
+    result = execute_run(
+        scene, out, device, resume=args.resume, stop_step=args.steps, stop_time=args.stop_time,
+        talk=is_root() and not args.quiet, source=args.scene,
+    )  # fmt: skip
+    from hpcevap.simulation import EXIT_INCOMPLETE
+
+    return 0 if result.status == "complete" else EXIT_INCOMPLETE
+
+
+def execute_run(
+    scene,
+    out: Path,
+    device: str,
+    *,
+    resume: bool = False,
+    stop_step: int | None = None,
+    stop_time: float | None = None,
+    wall_time_limit: float | None = None,
+    talk: bool = False,
+    source: Path | str | None = None,
+    attributes: dict | None = None,
+):
+    """Build and run one loaded scene into ``out`` (checked by ``_prepare_out``), in this process: what
+    ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
+    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed."""
+    from hpcevap.model import Model
+
     t0 = time.perf_counter()
     model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
     setup_s = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
-    from hpcevap.simulation import EXIT_INCOMPLETE, Simulation
+    from hpcevap.simulation import Simulation
 
     with open(out / "run.log", "a", encoding="utf-8") as logfile:
         tee = _Tee(logfile, sys.stdout if talk else None)
-        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({args.scene}) on {model.device}\n")
+        where = source or scene.path
+        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({where}) on {model.device}\n")
         tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
         tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
         tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
         sim = Simulation(
             model,
             out,
-            stop_step=args.steps,
-            stop_time=args.stop_time,
+            stop_step=stop_step,
+            stop_time=stop_time,
+            wall_time_limit=wall_time_limit,
+            attributes=attributes,
             progress=talk and sys.stderr.isatty(),
             log=tee,
         )
-        if args.resume:
+        if resume:
             sim.resume()
             tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
         t1 = time.perf_counter()
@@ -170,7 +202,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"water budget: total {last['total_water_mass']:.9e} kg, mass_error {last['mass_error']:.3e} kg\n"
             f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
         )
-        return 0 if result.status == "complete" else EXIT_INCOMPLETE
+        return result
 
 
 class _Tee:
@@ -190,7 +222,10 @@ class _Tee:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info}[args.command](args)
+        from hpcevap.sweep.cli import cmd_sweep
+
+        commands = {"run": cmd_run, "validate": cmd_validate, "info": cmd_info, "sweep": cmd_sweep}
+        return commands[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

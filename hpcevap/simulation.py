@@ -67,6 +67,7 @@ class Simulation:
         wall_time_limit: float | None = None,
         progress: bool = False,
         log: TextIO | None = None,
+        attributes: dict[str, str | float | int] | None = None,
     ) -> None:
         cfg = model.scene.config
         self.model = model
@@ -96,6 +97,8 @@ class Simulation:
         self.fields_schedule = IterationInterval(cfg.output.fields_every_steps)
         self.progress = Progress(stop_step=self.stop_step, stop_time=self.stop_time, enabled=progress)
         self.log = log
+        self.attributes = dict(attributes or {})
+        """Extra global attributes of diagnostics.nc (a sweep instance's id and parameters)."""
         self._signal: int | None = None
 
     # -- diagnostics -----------------------------------------------------------------------------------------
@@ -164,6 +167,7 @@ class Simulation:
         attrs = global_attributes(scene.config.name, scene.text, scene.sha256, status)
         attrs["device"] = self.model.device
         attrs["phases"] = " ".join(self.model.phases)
+        attrs.update(self.attributes)
         write_dataset(
             diagnostics_dataset(self.records, self.metadata(), attrs), self.out_dir / "diagnostics.nc"
         )

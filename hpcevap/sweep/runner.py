@@ -1,0 +1,459 @@
+"""``hpcevap sweep``: plan (what is complete, resumable, failed), distribute, run each instance in-process.
+
+Exit status (docs/sweeps.md): 0 every instance complete; 1 the sweep ran to its end but at least one
+instance failed (the manifest names it and why); 2 bad input (spec, changed spec without --force, options);
+75 stopped early (SIGTERM or an instance's wall-time limit) with checkpoints and a manifest: run the same
+command again to continue.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import shutil
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from hpcevap.errors import SimulationDiverged, UserInputError
+from hpcevap.sweep.manifest import FORMAT, manifest_name, now, read_manifest, write_manifest
+from hpcevap.sweep.mpi import Ranks, bind_device, device_identity
+from hpcevap.sweep.spec import Instance, Sweep, parse_shard, resolve
+
+EXIT_OK = 0
+EXIT_SOME_FAILED = 1
+EXIT_USAGE = 2
+EXIT_INCOMPLETE = 75
+INSTANCE_EXIT = {"diverged": 3, "setup": 2, "error": 1, "killed": 137, "interrupted": 75}
+"""Per-instance ``exit_status`` in the manifest: what ``hpcevap run`` of that instance would have exited with
+(137: the process running it died, found by the next invocation)."""
+
+KILLED_LIMIT = 2
+"""An instance whose process died while running it this many times is recorded failed (a host OOM kill or a
+crash would otherwise take the whole sweep down on every requeue)."""
+
+
+@dataclass
+class Options:
+    spec: Path
+    out: Path
+    device: str = "best"
+    ranks_per_gpu: int = 1
+    retry_failed: bool = False
+    force: bool = False
+    shard: tuple[int, int] | None = None
+    aggregate: bool = True
+    quiet: bool = False
+
+
+def run_dir(out: Path, iid: str) -> Path:
+    return out / "runs" / iid
+
+
+def instance_attributes(sweep: Sweep, inst: Instance) -> dict[str, Any]:
+    """Global attributes of the instance's diagnostics.nc: its id and parameters (``sweep_param_<name>``)."""
+    attrs: dict[str, Any] = {
+        "sweep_name": sweep.spec.name,
+        "sweep_instance_id": inst.id,
+        "sweep_instance_index": inst.index,
+        "sweep_scene_sha256": inst.physics_sha256,
+        "sweep_stop": json.dumps(sweep.spec.stop.model_dump(), sort_keys=True),
+        "sweep_parameters": json.dumps(inst.parameters, sort_keys=True),
+        "sweep_overrides": "\n".join(inst.overrides),
+    }
+    for name, value in inst.parameters.items():
+        attrs[f"sweep_param_{name}"] = value if isinstance(value, int | float | str) else json.dumps(value)
+        if isinstance(value, bool):
+            attrs[f"sweep_param_{name}"] = int(value)
+    return attrs
+
+
+def inspect(directory: Path, inst: Instance, stop_json: str) -> str:
+    """``complete`` (diagnostics.nc complete, same scene and stop), ``resumable`` (a checkpoint of this
+    scene), ``corrupt`` (a diagnostics.nc that does not open), or ``none``."""
+    diag = directory / "diagnostics.nc"
+    if diag.exists():
+        try:
+            import xarray as xr
+
+            with xr.open_dataset(diag, decode_times=False) as ds:
+                ds.load()
+                attrs = dict(ds.attrs)
+        except Exception:
+            return "corrupt"
+        if (
+            attrs.get("status") == "complete"
+            and attrs.get("sweep_scene_sha256") == inst.physics_sha256
+            and attrs.get("sweep_stop") == stop_json
+        ):
+            return "complete"
+    ckpt = directory / "checkpoint.h5"
+    if ckpt.exists():
+        from hpcevap.output.checkpoint import checkpoint_scene_hash
+
+        try:
+            if checkpoint_scene_hash(ckpt) == inst.physics_sha256:
+                return "resumable"
+        except Exception:
+            return "none"
+    return "none"
+
+
+def _entry(inst: Instance) -> dict[str, Any]:
+    return {
+        "index": inst.index,
+        "parameters": inst.parameters,
+        "overrides": list(inst.overrides),
+        "scene_sha256": inst.physics_sha256,
+        "estimated_cost": inst.cost,
+        "status": "pending",
+        "attempts": 0,
+        "rank": None,
+        "host": None,
+        "device": None,
+        "wall_s": 0.0,
+        "steps": None,
+        "time_s": None,
+        "exit_status": None,
+        "reason": None,
+    }
+
+
+def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, str]]]:
+    """Rank 0: the manifest to start from and the work list [(id, fresh | resume)], largest cost first."""
+    out = opts.out
+    if out.exists() and not out.is_dir():
+        raise UserInputError("--out exists and is not a directory", file=str(out))
+    path = out / manifest_name(opts.shard)
+    old = read_manifest(path)
+    if old is not None and old.get("spec_sha256") != sweep.sha256 and not opts.force:
+        raise UserInputError(
+            f"was written for another version of the sweep (spec {old.get('spec')!r}); allowed: the same "
+            "spec, --force (keeps the instances both share, drops the others from the manifest) "
+            "or another --out",
+            file=str(path),
+            key="spec_sha256",
+        )
+    mine = sorted(sweep.instances, key=lambda i: (-i.cost, i.index))
+    if opts.shard is not None:
+        mine = mine[opts.shard[0] :: opts.shard[1]]
+    entries_old = old["instances"] if old is not None else {}
+    stop_json = json.dumps(sweep.spec.stop.model_dump(), sort_keys=True)
+    manifest: dict[str, Any] = {
+        "format": FORMAT,
+        "spec": str(sweep.path),
+        "spec_name": sweep.spec.name,
+        "spec_sha256": sweep.sha256,
+        "shard": None if opts.shard is None else f"{opts.shard[0]}/{opts.shard[1]}",
+        "parameters": sweep.parameter_names,
+        "invocations": (old or {}).get("invocations", []),
+        "instances": {},
+    }
+    work: list[tuple[str, str]] = []
+    for inst in mine:
+        entry = _entry(inst)
+        prev = entries_old.get(inst.id)
+        if prev is not None:
+            entry.update(
+                {
+                    k: prev.get(k, entry[k])
+                    for k in (
+                        "status",
+                        "attempts",
+                        "wall_s",
+                        "rank",
+                        "host",
+                        "device",
+                        "steps",
+                        "time_s",
+                        "exit_status",
+                        "reason",
+                    )
+                }
+            )
+        if entry["status"] == "running" and entry["attempts"] >= KILLED_LIMIT:
+            entry.update(
+                status="failed",
+                exit_status=INSTANCE_EXIT["killed"],
+                reason=f"killed: the process running it died {entry['attempts']} times "
+                "(host out of memory or a crash? see its run.log)",
+            )
+        state = inspect(run_dir(out, inst.id), inst, stop_json)
+        if entry["status"] == "failed" and not opts.retry_failed:
+            pass  # stays failed until --retry-failed
+        elif state == "complete":
+            if entry["status"] != "complete":
+                entry.update(status="complete", exit_status=0, reason="complete on disk")
+        else:
+            action = "resume" if state == "resumable" else "fresh"
+            if entry["status"] == "running":
+                entry["reason"] = "its process ended while it ran; " + (
+                    "resuming from its checkpoint" if action == "resume" else "running it again"
+                )
+            entry["status"] = "interrupted" if action == "resume" else "pending"
+            if entry["status"] == "pending" and prev is not None and prev.get("status") == "complete":
+                entry["reason"] = f"{state} on disk; running it again"
+            work.append((inst.id, action))
+        manifest["instances"][inst.id] = entry
+    return manifest, work
+
+
+class _Owner:
+    """Rank 0's manifest and log: every state change rewrites DIR/sweep.json atomically and logs a line."""
+
+    def __init__(self, path: Path, manifest: dict[str, Any], log: Path, echo: TextIO | None) -> None:
+        self.path, self.manifest, self.echo = path, manifest, echo
+        self.log = open(log, "a", encoding="utf-8")  # noqa: SIM115 (closed in close())
+        self.ranks: dict[int, dict[str, Any]] = {}
+
+    def __call__(self, update: dict[str, Any]) -> None:
+        if update.get("event") == "rank":
+            self.ranks[update["rank"]] = update
+            self.line(
+                f"rank {update['rank']} on {update['host']}: device {update['device']} ({update['identity']})"
+            )
+            return
+        entry = self.manifest["instances"][update["id"]]
+        update = dict(update)
+        wall = update.pop("wall_add", 0.0)
+        entry["attempts"] = int(entry.get("attempts") or 0) + update.pop("attempts_add", 0)
+        entry.update(update)
+        entry["wall_s"] = float(entry.get("wall_s") or 0.0) + wall
+        write_manifest(self.path, self.manifest)
+        params = ", ".join(f"{k}={v}" for k, v in entry["parameters"].items())
+        tail = (
+            f": {entry['reason']}" if entry["status"] in ("failed", "interrupted") and entry["reason"] else ""
+        )
+        wall_txt = f" in {wall:.1f} s" if wall else ""
+        self.line(
+            f"rank {entry['rank']} ({entry['host']}, {entry['device']}) {entry['status']} "
+            f"{update['id']} [{params}]{wall_txt}{tail}"
+        )
+
+    def line(self, text: str) -> None:
+        text = f"{now()} {text}\n"
+        self.log.write(text)
+        self.log.flush()
+        if self.echo is not None:
+            self.echo.write(text)
+            self.echo.flush()
+
+    def close(self) -> None:
+        self.log.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or exc.__class__.__name__
+    return text if len(text) < 300 else text[:297] + "..."
+
+
+def run_instance(sweep: Sweep, inst: Instance, out: Path, device: str, action: str) -> dict[str, Any]:
+    """Run one instance in this process into DIR/runs/<id>; never raises for the instance's own failure."""
+    from hpcevap.cli import execute_run
+
+    directory = run_dir(out, inst.id)
+    if action == "fresh" and directory.exists():
+        shutil.rmtree(directory)  # a missing, corrupt or foreign run: start clean (inside DIR only)
+    stop = sweep.spec.stop
+    t0 = time.perf_counter()
+    steps = None
+    try:
+        result = execute_run(
+            inst.scene,
+            directory,
+            device,
+            resume=action == "resume",
+            stop_step=stop.steps,
+            stop_time=stop.stop_time_s,
+            wall_time_limit=stop.wall_time_limit_s,
+            source=sweep.path,
+            attributes=instance_attributes(sweep, inst),
+        )
+        steps, sim_time = result.step, result.time
+        if result.status == "complete":
+            status, code, reason = "complete", 0, result.reason
+        else:
+            status, code, reason = "interrupted", INSTANCE_EXIT["interrupted"], result.reason
+    except SimulationDiverged as exc:
+        status, code, reason, sim_time = (
+            "failed",
+            INSTANCE_EXIT["diverged"],
+            f"diverged: {_one_line(exc)}",
+            None,
+        )
+    except UserInputError as exc:
+        status, code, reason, sim_time = "failed", INSTANCE_EXIT["setup"], f"set-up: {_one_line(exc)}", None
+    except MemoryError:
+        status, code, reason, sim_time = "failed", INSTANCE_EXIT["error"], "out of host memory", None
+    except Exception as exc:  # an instance that raises must not take the other instances down
+        text = _one_line(exc)
+        kind = "out of memory" if "out of memory" in text.lower() else exc.__class__.__name__
+        status, code, reason, sim_time = "failed", INSTANCE_EXIT["error"], f"{kind}: {text}", None
+    wall = time.perf_counter() - t0
+    gc.collect()  # the instance's device arrays and CUDA graphs go before the next instance's
+    return {
+        "id": inst.id,
+        "status": status,
+        "exit_status": code,
+        "reason": reason,
+        "steps": steps,
+        "time_s": sim_time,
+        "wall_add": wall,
+        "ended": now(),
+    }
+
+
+def _compile_first(inst: Instance, device: str) -> None:
+    """Node rank 0 compiles (or loads) every kernel module before the node's other ranks start, so they
+    read Warp's kernel cache instead of all compiling the same modules at once. (Warp builds each module in
+    a per-process directory and renames it into place, so a module first needed later is safe too.)"""
+    import warp as wp
+
+    from hpcevap.model import Model
+
+    try:
+        model = Model.from_scene(inst.scene, device)
+        from hpcevap.coupled import SolverCoupled
+
+        SolverCoupled(model)
+        wp.force_load(device=device)
+    except Exception:
+        pass  # the instance itself will fail with its reason
+    gc.collect()
+
+
+def sweep(opts: Options) -> int:
+    ranks = Ranks()
+    stop_requested: list[int] = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop_requested.append(signum))
+    try:
+        return _sweep(opts, ranks, stop_requested)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
+    error: str | None = None
+    sw: Sweep | None = None
+    try:
+        sw = resolve(opts.spec)  # every rank resolves (deterministic, milliseconds per instance)
+        start = plan(sw, opts) if ranks.is_root else None
+    except UserInputError as exc:
+        error, start = str(exc), None
+    error = ranks.bcast(error)
+    if error is not None:
+        if ranks.is_root:
+            raise UserInputError(error)
+        return EXIT_USAGE
+    assert sw is not None
+    manifest, work = ranks.bcast(start)
+    out = opts.out
+    device = bind_device(opts.device, ranks.node_rank, opts.ranks_per_gpu)
+    identity = device_identity(device)
+    owner: _Owner | None = None
+    if ranks.is_root:
+        out.mkdir(parents=True, exist_ok=True)
+        owner = _Owner(
+            out / manifest_name(opts.shard), manifest, out / "sweep.log", None if opts.quiet else sys.stdout
+        )
+        manifest["invocations"].append(
+            {"started": now(), "ranks": ranks.size, "ended": None, "exit_status": None}
+        )
+        write_manifest(owner.path, manifest)
+        done = sum(1 for e in manifest["instances"].values() if e["status"] == "complete")
+        failed = sum(1 for e in manifest["instances"].values() if e["status"] == "failed")
+        owner.line(
+            f"sweep {sw.spec.name!r} ({opts.spec}) into {out}: {len(manifest['instances'])} instances, "
+            f"{done} complete, {failed} failed (kept), {len(work)} to run on {ranks.size} rank(s)"
+        )
+    ranks.listen(owner if owner is not None else (lambda u: None))
+    ranks.report(
+        {"event": "rank", "rank": ranks.rank, "host": ranks.host, "device": device, "identity": identity}
+    )
+    shares = ranks.allgather(identity)
+    if ranks.is_root and device != "cpu":
+        over = {i: shares.count(i) for i in set(shares) if shares.count(i) > opts.ranks_per_gpu}
+        for ident, count in over.items():
+            owner.line(
+                f"warning: {count} ranks share {ident} (--ranks-per-gpu {opts.ranks_per_gpu}); "  # type: ignore[union-attr]
+                "start CUDA MPS (docs/sweeps.md) or use fewer ranks per card"
+            )
+    if ranks.size > 1 and ranks.node_size > 1:
+        if ranks.node_rank == 0 and work:
+            _compile_first(next(i for i in sw.instances if i.id == work[0][0]), device)
+        ranks.node_barrier()
+    by_id = {i.id: i for i in sw.instances}
+    ranks.start_counter()
+    while not stop_requested:
+        k = ranks.next_index()
+        if k >= len(work):
+            break
+        iid, action = work[k]
+        inst = by_id[iid]
+        ranks.report(
+            {
+                "id": iid,
+                "status": "running",
+                "rank": ranks.rank,
+                "host": ranks.host,
+                "device": device,
+                "started": now(),
+                "reason": None,
+                "exit_status": None,
+                "attempts_add": 1,
+            }
+        )
+        update = run_instance(sw, inst, out, device, action)
+        if update["status"] == "interrupted" and "SIGTERM" in (update["reason"] or ""):
+            stop_requested.append(signal.SIGTERM)
+        ranks.report(update)
+    ranks.finish()
+    code = None
+    if ranks.is_root:
+        assert owner is not None
+        states = [e["status"] for e in manifest["instances"].values()]
+        if any(s in ("pending", "interrupted", "running") for s in states):
+            code = EXIT_INCOMPLETE
+        elif "failed" in states:
+            code = EXIT_SOME_FAILED
+        else:
+            code = EXIT_OK
+        manifest["invocations"][-1].update(ended=now(), exit_status=code)
+        write_manifest(owner.path, manifest)
+        counts = {
+            s: states.count(s) for s in ("complete", "failed", "interrupted", "pending") if states.count(s)
+        }
+        owner.line(f"sweep {sw.spec.name!r}: {', '.join(f'{v} {k}' for k, v in counts.items())}; exit {code}")
+        if code != EXIT_INCOMPLETE and opts.aggregate and opts.shard is None and "complete" in states:
+            from postprocess.aggregate import aggregate
+
+            try:
+                target = aggregate(out)
+                owner.line(f"aggregated the complete instances into {target}")
+            except Exception as exc:  # the runs are safe on disk; python -m postprocess.aggregate DIR retries
+                owner.line(
+                    f"aggregation failed ({_one_line(exc)}); run: python -m postprocess.aggregate {out}"
+                )
+        owner.close()
+    return int(ranks.bcast(code))
+
+
+def dry_run(spec: Path, shard: str | None) -> int:
+    sw = resolve(spec)
+    mine = sorted(sw.instances, key=lambda i: (-i.cost, i.index))
+    if shard is not None:
+        i, n = parse_shard(shard)
+        mine = mine[i::n]
+    total = sum(i.cost for i in mine)
+    print(
+        f"sweep {sw.spec.name!r} ({spec}): {len(mine)} of {len(sw.instances)} instances "
+        f"({sw.spec.combine}), estimated cost {total:.3g} work units (cells+particles x steps)"
+    )
+    print(f"{'order':>5}  {'id':12}  {'index':>5}  {'est. cost':>10}  parameters")
+    for order, inst in enumerate(mine):
+        params = ", ".join(f"{k}={v}" for k, v in inst.parameters.items())
+        print(f"{order:5d}  {inst.id:12}  {inst.index:5d}  {inst.cost:10.3g}  {params}")
+    return 0
