@@ -1,0 +1,123 @@
+"""Failure isolation and resume (serial sweeps on the CPU): a diverging instance fails alone; SIGTERM leaves
+a manifest and checkpoints and the next invocation ends with what an uninterrupted sweep gives."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from hpcevap.cli import main
+from tests.sweep.helpers import PLATE_HUMIDITY, ROOT, env, manifest, ran, run_sweep, sweep_cmd, write_spec
+
+# Explicit heat conduction among liquid particles with a conductivity of 1e20 W m-1 K-1: the adaptive dt
+# bound drops to ~1e-19 s and the temperatures overflow within the first step (NaN, SimulationDiverged).
+CONDUCTIVITY = """
+[[axis]]
+key = "liquid.conductivity_W_m_K"
+name = "conductivity"
+values = [0.598, 1.0e20, 0.6]
+"""
+
+
+class _Done:
+    def __init__(self, returncode: int, captured) -> None:
+        self.returncode, self.stdout, self.stderr = returncode, captured.out, captured.err
+
+
+def _in_process(capsys, spec: Path, out: Path, *args: str) -> _Done:
+    """The serial sweep in this process (the same code path as the command, without a Python start-up)."""
+    code = main(["sweep", str(spec), "--out", str(out), "--device", "cpu", *args])
+    return _Done(code, capsys.readouterr())
+
+
+def test_a_diverging_instance_fails_alone(tmp_path: Path, capsys) -> None:
+    extra = ["output.nan_check_every_steps=1"]
+    spec = write_spec(tmp_path / "spec.toml", axes=CONDUCTIVITY, steps=6, extra_set=extra)
+    out = tmp_path / "sweep"
+    first = _in_process(capsys, spec, out)
+    assert first.returncode == 1, first.stdout + first.stderr  # 1: the sweep ended, some instance failed
+    m = manifest(out)
+    by_k = {e["parameters"]["conductivity"]: e for e in m["instances"].values()}
+    bad = by_k[1.0e20]
+    assert bad["status"] == "failed" and bad["exit_status"] == 3 and bad["reason"].startswith("diverged:")
+    assert "nan" in bad["reason"] and "\n" not in bad["reason"]
+    assert by_k[0.598]["status"] == by_k[0.6]["status"] == "complete"
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert sorted(ds["conductivity"].values) == [0.598, 0.6]  # only complete instances are aggregated
+    again = _in_process(capsys, spec, out)  # failed stays failed: nothing runs, the status still says so
+    assert again.returncode == 1 and ran(again.stdout) == []
+    retry = _in_process(capsys, spec, out, "--retry-failed")
+    assert retry.returncode == 1 and ran(retry.stdout) == [
+        next(i for i, e in m["instances"].items() if e is bad)
+    ]
+    assert manifest(out)["instances"][ran(retry.stdout)[0]]["attempts"] == 2
+    # a changed spec is refused in one line (exit 2) unless --force
+    spec.write_text(spec.read_text().replace("0.6]", "0.7]"))
+    changed = run_sweep(spec, out)  # the command itself: one line on stderr, exit status 2
+    assert changed.returncode == 2 and changed.stdout == ""
+    assert (
+        changed.stderr.count("\n") == 1
+        and "sweep.json: spec_sha256:" in changed.stderr
+        and "--force" in changed.stderr
+    )
+    forced = _in_process(capsys, spec, out, "--force")
+    assert forced.returncode == 1 and len(ran(forced.stdout)) == 1  # only the new instance (0.7) runs
+    assert sorted(e["parameters"]["conductivity"] for e in manifest(out)["instances"].values()) == [
+        0.598,
+        0.7,
+        1e20,
+    ]
+
+
+def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> None:
+    spec = write_spec(tmp_path / "spec.toml", axes=PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]"), steps=45,
+                      extra_set=["output.checkpoint_every_steps=9"])  # fmt: skip
+    whole = tmp_path / "whole"
+    reference = run_sweep(spec, whole)
+    assert reference.returncode == 0, reference.stderr
+    out = tmp_path / "split"
+    proc = subprocess.Popen(sweep_cmd(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env=env())  # fmt: skip
+    try:
+        deadline = time.monotonic() + 180
+        first = None
+        while time.monotonic() < deadline:  # wait until the first instance has written a record
+            m = manifest(out) if (out / "sweep.json").exists() else {"instances": {}}
+            running = [i for i, e in m["instances"].items() if e["status"] == "running"]
+            if running and (out / "runs" / running[0] / "diagnostics.nc").exists():
+                first = running[0]
+                break
+            time.sleep(0.05)
+        assert first is not None, "the sweep never started an instance"
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 75, stdout + stderr
+    m = manifest(out)
+    assert m["instances"][first]["status"] == "interrupted" and "SIGTERM" in m["instances"][first]["reason"]
+    assert (out / "runs" / first / "checkpoint.h5").is_file()
+    assert [e["status"] for i, e in m["instances"].items() if i != first] == ["pending"]
+    assert m["invocations"][-1]["exit_status"] == 75
+    with xr.open_dataset(out / "runs" / first / "diagnostics.nc", decode_times=False) as ds:
+        assert ds.attrs["status"] == "running" and int(ds["step"].values[-1]) < 45
+    second = run_sweep(spec, out)
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert sorted(ran(second.stdout)) == sorted(m["instances"])
+    for iid in m["instances"]:
+        a = xr.open_dataset(whole / "runs" / iid / "diagnostics.nc", decode_times=False).load()
+        b = xr.open_dataset(out / "runs" / iid / "diagnostics.nc", decode_times=False).load()
+        assert a.attrs["status"] == b.attrs["status"] == "complete"
+        assert set(a.data_vars) == set(b.data_vars)
+        for (
+            name
+        ) in a.data_vars:  # bit-identical restart (tests/foundation/test_cli_run.py), through the sweep
+            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    with xr.open_dataset(out / "sweep.nc") as s, xr.open_dataset(whole / "sweep.nc") as w:
+        np.testing.assert_array_equal(s["evaporated_mass"].values, w["evaporated_mass"].values)
