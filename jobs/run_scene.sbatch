@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # One hpcevap run on one GPU, resumable across Slurm time limits.
 #
-#   sbatch jobs/run_scene.sbatch configs/scenes/drop.toml runs/drop [--set key=value ...]
+#   sbatch --gpus=1 jobs/run_scene.sbatch configs/scenes/drop.toml runs/drop [--set key=value ...]
+#   sbatch jobs/run_scene.sbatch configs/scenes/humid_box.toml runs/humid_box       # CPU-only partition
+#
+# GPUs are requested on the command line, so that the script also submits where there is no GPU gres; the
+# device is HPCEVAP_DEVICE (default best: the GPU the job was given, else the CPU). HPCEVAP: the command.
 #
 # Slurm sends SIGTERM 120 s before the limit (--signal below); hpcevap writes checkpoint.h5 and exits 75,
 # and this script requeues the job, which resumes from the checkpoint. Cost: see docs/performance.md.
 #SBATCH --job-name=hpcevap
-#SBATCH --gpus=1
-#SBATCH --cpus-per-task=4
+#SBATCH --cpus-per-task=1
 #SBATCH --time=02:00:00
 #SBATCH --signal=B:TERM@120
 #SBATCH --requeue
@@ -20,7 +23,7 @@ hpcevap=${HPCEVAP:-hpcevap}
 resume=()
 [[ -f $out/checkpoint.h5 ]] && resume=(--resume)
 # Run in the background so that the batch shell receives the signal and passes it on.
-"$hpcevap" run "$scene" --device cuda --out "$out" --quiet "${resume[@]}" "$@" &
+"$hpcevap" run "$scene" --device "${HPCEVAP_DEVICE:-best}" --out "$out" --quiet "${resume[@]}" "$@" &
 pid=$!
 trap 'kill -TERM $pid 2>/dev/null' TERM
 wait $pid; status=$?
