@@ -111,6 +111,7 @@ def _entry(inst: Instance) -> dict[str, Any]:
         "estimated_cost": inst.cost,
         "status": "pending",
         "attempts": 0,
+        "deaths": 0,
         "rank": None,
         "host": None,
         "device": None,
@@ -163,6 +164,7 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
                     for k in (
                         "status",
                         "attempts",
+                        "deaths",
                         "wall_s",
                         "rank",
                         "host",
@@ -174,13 +176,15 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
                     )
                 }
             )
-        if entry["status"] == "running" and entry["attempts"] >= KILLED_LIMIT:
-            entry.update(
-                status="failed",
-                exit_status=INSTANCE_EXIT["killed"],
-                reason=f"killed: the process running it died {entry['attempts']} times "
-                "(host out of memory or a crash? see its run.log)",
-            )
+        if entry["status"] == "running":  # the process that ran it died (no final state was reported)
+            entry["deaths"] = int(entry.get("deaths") or 0) + 1
+            if entry["deaths"] >= KILLED_LIMIT:
+                entry.update(
+                    status="failed",
+                    exit_status=INSTANCE_EXIT["killed"],
+                    reason=f"killed: the process running it died {entry['deaths']} times "
+                    "(host out of memory or a crash? see its run.log)",
+                )
         state = inspect(run_dir(out, inst.id), inst, stop_json)
         if entry["status"] == "failed" and not opts.retry_failed:
             pass  # stays failed until --retry-failed
@@ -331,6 +335,15 @@ def sweep(opts: Options) -> int:
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop_requested.append(signum))
     try:
         return _sweep(opts, ranks, stop_requested)
+    except UserInputError:
+        raise  # raised on rank 0 only, after every rank agreed on it (the others return 2)
+    except BaseException:
+        if ranks.size > 1:  # one rank's unexpected error must end the job, not leave the others waiting
+            import traceback
+
+            traceback.print_exc()
+            ranks.comm.Abort(1)
+        raise
     finally:
         signal.signal(signal.SIGTERM, previous)
 
@@ -393,6 +406,8 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
             break
         iid, action = work[k]
         inst = by_id[iid]
+        if stop_requested:  # SIGTERM arrived between instances: this one stays pending
+            break
         ranks.report(
             {
                 "id": iid,

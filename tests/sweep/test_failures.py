@@ -121,3 +121,29 @@ def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> No
             np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
     with xr.open_dataset(out / "sweep.nc") as s, xr.open_dataset(whole / "sweep.nc") as w:
         np.testing.assert_array_equal(s["evaporated_mass"].values, w["evaporated_mass"].values)
+
+
+def test_an_instance_whose_process_died_twice_is_recorded_failed(mpi_sweep, tmp_path: Path) -> None:
+    """A rank killed outright (OOM killer, SIGKILL) leaves its instance 'running' in the manifest: the next
+    invocation runs it again, and after the second death records it failed (137) instead of dying forever."""
+    import json
+    import shutil
+
+    from hpcevap.sweep.runner import Options, plan
+    from hpcevap.sweep.spec import resolve
+
+    spec, done, proc = mpi_sweep
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "copy"
+    shutil.copytree(done, out)
+    m = manifest(out)
+    first, second = sorted(m["instances"])[:2]
+    for iid, deaths in ((first, 0), (second, 1)):
+        m["instances"][iid].update(status="running", deaths=deaths)
+        shutil.rmtree(out / "runs" / iid)  # it died before it wrote anything
+    (out / "sweep.json").write_text(json.dumps(m))
+    new, work = plan(resolve(spec), Options(spec=spec, out=out))
+    assert work == [(first, "fresh")]
+    assert new["instances"][first]["status"] == "pending" and new["instances"][first]["deaths"] == 1
+    dead = new["instances"][second]
+    assert dead["status"] == "failed" and dead["exit_status"] == 137 and dead["reason"].startswith("killed:")
