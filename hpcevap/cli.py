@@ -7,10 +7,15 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hpcevap import __version__
 from hpcevap.errors import SimulationDiverged, UserInputError
 from hpcevap.parallel.rank import is_root
+
+if TYPE_CHECKING:
+    from hpcevap.config import LoadedScene
+    from hpcevap.simulation import RunResult
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
@@ -149,7 +154,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def execute_run(
-    scene,
+    scene: LoadedScene,
     out: Path,
     device: str,
     *,
@@ -160,7 +165,7 @@ def execute_run(
     talk: bool = False,
     source: Path | str | None = None,
     attributes: dict | None = None,
-):
+) -> RunResult:
     """Build and run one loaded scene into ``out`` (checked by ``_prepare_out``), in this process: what
     ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
     raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed."""

@@ -15,6 +15,7 @@
 #   HPCEVAP_DEVICE          --device (default best: a GPU per rank where there are GPUs, else the CPU)
 #   HPCEVAP_RANKS_PER_GPU   ranks sharing one card (default 1); above 1 start MPS (HPCEVAP_MPS=1)
 #   HPCEVAP_MPS             1: start a CUDA MPS daemon for this job on this node, stop it at the end
+#   HPCEVAP_JOBS            the jobs/ folder with mps.sh (default: jobs/ of the submission folder)
 #   HPCEVAP_SRUN_MPI        srun's --mpi plugin (default pmi2, which PyPI's mpich and most site MPIs speak)
 # The aggregate DIR/sweep.nc is written at the end of the sweep; jobs/aggregate.sbatch redoes it.
 #SBATCH --job-name=hpcevap-sweep
@@ -29,8 +30,8 @@ spec=${1:?usage: sbatch jobs/sweep.sbatch SPEC DIR [hpcevap sweep options]}
 out=${2:?usage: sbatch jobs/sweep.sbatch SPEC DIR [hpcevap sweep options]}
 shift 2
 hpcevap=${HPCEVAP:-hpcevap}
-here=$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")
-[[ -f $here/mps.sh ]] || here=${SLURM_SUBMIT_DIR:-.}/jobs  # sbatch runs a copy of the script
+# sbatch runs a copy of this script from its spool: find jobs/mps.sh from the submission folder
+here=${HPCEVAP_JOBS:-${SLURM_SUBMIT_DIR:-.}/jobs}
 if [[ ${HPCEVAP_MPS:-0} == 1 ]]; then
   source "$here/mps.sh"
   mps_start

@@ -370,7 +370,10 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
     if ranks.is_root:
         out.mkdir(parents=True, exist_ok=True)
         owner = _Owner(
-            out / manifest_name(opts.shard), manifest, out / "sweep.log", None if opts.quiet else sys.stdout
+            out / manifest_name(opts.shard),
+            manifest,
+            out / manifest_name(opts.shard).replace(".json", ".log"),  # array tasks never share a log
+            None if opts.quiet else sys.stdout,
         )
         manifest["invocations"].append(
             {"started": now(), "ranks": ranks.size, "ended": None, "exit_status": None}

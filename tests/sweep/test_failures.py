@@ -75,8 +75,8 @@ def test_a_diverging_instance_fails_alone(tmp_path: Path, capsys) -> None:
 
 
 def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> None:
-    spec = write_spec(tmp_path / "spec.toml", axes=PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]"), steps=45,
-                      extra_set=["output.checkpoint_every_steps=9"])  # fmt: skip
+    spec = write_spec(tmp_path / "spec.toml", axes=PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]"), steps=30,
+                      extra_set=["output.checkpoint_every_steps=6"])  # fmt: skip
     whole = tmp_path / "whole"
     reference = run_sweep(spec, whole)
     assert reference.returncode == 0, reference.stderr
@@ -106,7 +106,7 @@ def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> No
     assert [e["status"] for i, e in m["instances"].items() if i != first] == ["pending"]
     assert m["invocations"][-1]["exit_status"] == 75
     with xr.open_dataset(out / "runs" / first / "diagnostics.nc", decode_times=False) as ds:
-        assert ds.attrs["status"] == "running" and int(ds["step"].values[-1]) < 45
+        assert ds.attrs["status"] == "running" and int(ds["step"].values[-1]) < 30
     second = run_sweep(spec, out)
     assert second.returncode == 0, second.stdout + second.stderr
     assert sorted(ran(second.stdout)) == sorted(m["instances"])

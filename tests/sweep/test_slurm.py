@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import xarray as xr
@@ -53,7 +54,9 @@ def slurm(tmp_path_factory: pytest.TempPathFactory):
 
 
 def _sh(env, *cmd: str) -> str:
-    proc = subprocess.run(list(cmd), capture_output=True, text=True, env=env, cwd=ROOT, timeout=60)
+    # from the test's folder: a job without --output writes slurm-<id>.out into the submission folder
+    cwd = Path(env["SLURM_CONF"]).parents[1]
+    proc = subprocess.run(list(cmd), capture_output=True, text=True, env=env, cwd=cwd, timeout=60)
     assert proc.returncode == 0, f"{cmd}: {proc.stderr}"
     return proc.stdout.strip()
 
@@ -75,8 +78,8 @@ def _wait(env, job: str, states: set[str], timeout: float = 240.0) -> dict[str, 
 
 def test_mpi_job_checkpoints_on_sigterm_requeues_and_completes(slurm) -> None:
     env, base = slurm
-    spec = write_spec(base / "mpi.toml", axes=PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]"), steps=45,
-                      extra_set=["output.checkpoint_every_steps=9"], name="slurm_mpi")  # fmt: skip
+    spec = write_spec(base / "mpi.toml", axes=PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]"), steps=30,
+                      extra_set=["output.checkpoint_every_steps=6"], name="slurm_mpi")  # fmt: skip
     out = base / "mpi"
     log = base / "mpi.out"
     job = _sh(env, "sbatch", "--parsable", "--ntasks=2", f"--output={log}", str(JOBS / "sweep.sbatch"),
@@ -96,7 +99,14 @@ def test_mpi_job_checkpoints_on_sigterm_requeues_and_completes(slurm) -> None:
     m = manifest(out)
     assert {e["status"] for e in m["instances"].values()} == {"interrupted"}
     assert all((out / "runs" / i / "checkpoint.h5").is_file() for i in m["instances"])
-    _sh(env, "scontrol", "update", f"jobid={job}", "StartTime=now")  # skip the requeue's ~2 min BeginTime
+    # Start the requeued job at once instead of after its ~2 min BeginTime, but only once the node has
+    # released the first run (idle): a job started while its previous batch step is still ending can be
+    # charged with that step's end and marked FAILED.
+    deadline = time.monotonic() + 120
+    while _sh(env, "sinfo", "-h", "-N", "-o", "%t") != "idle" and time.monotonic() < deadline:
+        time.sleep(0.5)
+    time.sleep(1.0)
+    _sh(env, "scontrol", "update", f"jobid={job}", "StartTime=now")
     info = _wait(env, job, {"COMPLETED", "FAILED", "CANCELLED", "TIMEOUT"})
     text = log.read_text()
     assert info["JobState"] == "COMPLETED" and info["ExitCode"] == "0:0", text
