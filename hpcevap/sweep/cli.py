@@ -45,7 +45,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UserInputError(f"--ranks-per-gpu must be a positive integer (got {args.ranks_per_gpu})")
     shard = parse_shard(args.shard) if args.shard is not None else None
     if args.dry_run:
-        return dry_run(args.spec, args.shard)
+        from hpcevap.parallel.rank import is_root
+
+        return dry_run(args.spec, args.shard) if is_root() else 0  # one listing under mpiexec
     out = args.out if args.out is not None else Path("runs") / "sweeps" / load_spec(args.spec).name
     opts = Options(
         spec=args.spec,
