@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -165,10 +167,12 @@ def execute_run(
     talk: bool = False,
     source: Path | str | None = None,
     attributes: dict | None = None,
+    stop_requested: Callable[[], bool] | None = None,
 ) -> RunResult:
     """Build and run one loaded scene into ``out`` (checked by ``_prepare_out``), in this process: what
     ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
-    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed."""
+    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed. ``stop_requested``: a SIGTERM the
+    caller caught during the set-up, honoured as if it came during the run (checkpoint, interrupted)."""
     from hpcevap.model import Model
 
     t0 = time.perf_counter()
@@ -197,6 +201,8 @@ def execute_run(
         if resume:
             sim.resume()
             tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
+        if stop_requested is not None and stop_requested():
+            sim._on_signal(signal.SIGTERM, None)
         t1 = time.perf_counter()
         result = sim.run()
         wall = time.perf_counter() - t1

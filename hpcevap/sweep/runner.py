@@ -254,7 +254,9 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) < 300 else text[:297] + "..."
 
 
-def run_instance(sweep: Sweep, inst: Instance, out: Path, device: str, action: str) -> dict[str, Any]:
+def run_instance(
+    sweep: Sweep, inst: Instance, out: Path, device: str, action: str, stop_requested: list[int] | None = None
+) -> dict[str, Any]:
     """Run one instance in this process into DIR/runs/<id>; never raises for the instance's own failure."""
     from hpcevap.cli import execute_run
 
@@ -270,6 +272,7 @@ def run_instance(sweep: Sweep, inst: Instance, out: Path, device: str, action: s
             directory,
             device,
             resume=action == "resume",
+            stop_requested=(lambda: bool(stop_requested)) if stop_requested is not None else None,
             stop_step=stop.steps,
             stop_time=stop.stop_time_s,
             wall_time_limit=stop.wall_time_limit_s,
@@ -424,7 +427,7 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
                 "attempts_add": 1,
             }
         )
-        update = run_instance(sw, inst, out, device, action)
+        update = run_instance(sw, inst, out, device, action, stop_requested)
         if update["status"] == "interrupted" and "SIGTERM" in (update["reason"] or ""):
             stop_requested.append(signal.SIGTERM)
         ranks.report(update)

@@ -147,3 +147,15 @@ def test_an_instance_whose_process_died_twice_is_recorded_failed(mpi_sweep, tmp_
     assert new["instances"][first]["status"] == "pending" and new["instances"][first]["deaths"] == 1
     dead = new["instances"][second]
     assert dead["status"] == "failed" and dead["exit_status"] == 137 and dead["reason"].startswith("killed:")
+
+
+def test_sigterm_during_an_instance_set_up_interrupts_it_after_one_step(tmp_path: Path) -> None:
+    """A SIGTERM caught while the model is built (before the run loop has its handler) is not lost: the
+    instance checkpoints after its first step instead of running to its end past Slurm's time limit."""
+    from hpcevap.sweep.runner import run_instance
+    from hpcevap.sweep.spec import resolve
+
+    sw = resolve(write_spec(tmp_path / "spec.toml", axes=PLATE_HUMIDITY, steps=30))
+    update = run_instance(sw, sw.instances[0], tmp_path / "out", "cpu", "fresh", [int(signal.SIGTERM)])
+    assert update["status"] == "interrupted" and update["exit_status"] == 75 and update["steps"] == 1
+    assert (tmp_path / "out" / "runs" / sw.instances[0].id / "checkpoint.h5").is_file()
