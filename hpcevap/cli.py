@@ -12,7 +12,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hpcevap import __version__
 from hpcevap.errors import (
@@ -25,6 +27,10 @@ from hpcevap.errors import (
     UserInputError,
 )
 from hpcevap.parallel.rank import is_root
+
+if TYPE_CHECKING:
+    from hpcevap.config import LoadedScene
+    from hpcevap.simulation import RunResult, Simulation
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,6 +71,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("scene", type=Path)
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
+    from hpcevap.sweep.cli import add_parser as add_sweep
+
+    add_sweep(sub)
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
@@ -191,62 +200,97 @@ def cmd_run(args: argparse.Namespace, early: _EarlySignals | None = None) -> int
 
     _check_positive(args)
     scene = load_scene(args.scene, args.overrides)
-    from hpcevap.model import Model, resolve_device
+    from hpcevap.model import resolve_device
 
     device = resolve_device(args.device)
     out = args.out if args.out is not None else default_out(scene)
     rundir = RunDirectory.acquire(out)  # locked before anything is written, released however this ends
     try:
         _prepare_out(rundir, scene, resume=args.resume, overwrite=args.overwrite)
-        talk = is_root() and not args.quiet
-        t0 = time.perf_counter()
-        model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
-        setup_s = time.perf_counter() - t0
-        from hpcevap.simulation import Simulation
-
-        tee = _Tee(sys.stdout if talk else None)
-        try:
-            name = scene.config.name
-            tee.write(f"hpcevap {__version__}: scene {name!r} ({args.scene}) on {model.device}\n")
-            tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
-            tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
-            tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
-            sim = Simulation(
-                model,
-                out,
-                stop_step=args.steps,
-                stop_time=args.stop_time,
-                progress=talk and sys.stderr.isatty(),
-                log=tee,
-                on_first_record=rundir.commit,
-            )
-            if early is not None:
-                early.forward_to(sim)
-            if args.resume:
-                sim.resume()  # verifies the checkpoint; a refusal leaves run.log as it was
-            tee.attach(out / "run.log")
-            if args.resume:
-                tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
-            t1 = time.perf_counter()
-            try:
-                result = sim.run()
-            except OutputWriteError as exc:
-                tee.write(f"failed: {exc}\n")
-                raise
-            wall = time.perf_counter() - t1
-            last = sim.records[-1]
-            tee.write(
-                f"{result.status}: {result.reason} at step {result.step}, t = {result.time:.6g} s, "
-                f"{wall:.2f} s wall\n"
-                f"water budget: total {last['total_water_mass']:.9e} kg, "
-                f"mass_error {last['mass_error']:.3e} kg\n"
-                f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
-            )
-        finally:
-            tee.close()
+        result = execute_run(
+            scene, out, device, resume=args.resume, stop_step=args.steps, stop_time=args.stop_time,
+            talk=is_root() and not args.quiet, source=args.scene, on_first_record=rundir.commit,
+            on_simulation=early.forward_to if early is not None else None,
+        )  # fmt: skip
         return 0 if result.status == "complete" else EXIT_INCOMPLETE
     finally:
         rundir.close()
+
+
+def execute_run(
+    scene: LoadedScene,
+    out: Path,
+    device: str,
+    *,
+    resume: bool = False,
+    stop_step: int | None = None,
+    stop_time: float | None = None,
+    wall_time_limit: float | None = None,
+    talk: bool = False,
+    source: Path | str | None = None,
+    attributes: dict | None = None,
+    on_first_record: Callable[[], None] | None = None,
+    on_simulation: Callable[[Simulation], None] | None = None,
+    stop_requested: Callable[[], bool] | None = None,
+) -> RunResult:
+    """Build and run one loaded scene into ``out`` (locked and checked by the caller), in this process: what
+    ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
+    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed. ``on_first_record``: called once the
+    step-0 record is on disk; ``on_simulation``: given the Simulation before it runs (signal forwarding);
+    ``stop_requested``: a SIGTERM the caller caught during the set-up, honoured as if it came during the run
+    (checkpoint, interrupted)."""
+    from hpcevap.model import Model
+
+    t0 = time.perf_counter()
+    model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
+    setup_s = time.perf_counter() - t0
+    from hpcevap.simulation import Simulation
+
+    tee = _Tee(sys.stdout if talk else None)
+    try:
+        where = source or scene.path
+        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({where}) on {model.device}\n")
+        tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
+        tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
+        tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
+        sim = Simulation(
+            model,
+            out,
+            stop_step=stop_step,
+            stop_time=stop_time,
+            wall_time_limit=wall_time_limit,
+            progress=talk and sys.stderr.isatty(),
+            log=tee,
+            on_first_record=on_first_record,
+            attributes=attributes,
+        )
+        if on_simulation is not None:
+            on_simulation(sim)
+        if resume:
+            sim.resume()  # verifies the checkpoint; a refusal leaves run.log as it was
+        tee.attach(out / "run.log")
+        if resume:
+            tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
+        if stop_requested is not None and stop_requested():
+            sim.notice_signal(signal.SIGTERM)
+        t1 = time.perf_counter()
+        try:
+            result = sim.run()
+        except OutputWriteError as exc:
+            tee.write(f"failed: {exc}\n")
+            raise
+        wall = time.perf_counter() - t1
+        last = sim.records[-1]
+        tee.write(
+            f"{result.status}: {result.reason} at step {result.step}, t = {result.time:.6g} s, "
+            f"{wall:.2f} s wall\n"
+            f"water budget: total {last['total_water_mass']:.9e} kg, "
+            f"mass_error {last['mass_error']:.3e} kg\n"
+            f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
+        )
+        return result
+    finally:
+        tee.close()
 
 
 def _silence_stdout() -> None:
@@ -325,8 +369,9 @@ def _main(argv: list[str] | None, early: _EarlySignals) -> int:
         if args.command == "run":
             return cmd_run(args, early)
         from hpcevap.render.command import cmd_render
+        from hpcevap.sweep.cli import cmd_sweep
 
-        commands = {"validate": cmd_validate, "info": cmd_info, "render": cmd_render}
+        commands = {"validate": cmd_validate, "info": cmd_info, "render": cmd_render, "sweep": cmd_sweep}
         return commands[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)

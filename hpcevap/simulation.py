@@ -73,6 +73,7 @@ class Simulation:
         progress: bool = False,
         log: TextIO | None = None,
         on_first_record: Callable[[], None] | None = None,
+        attributes: dict[str, str | float | int] | None = None,
     ) -> None:
         cfg = model.scene.config
         self.model = model
@@ -110,6 +111,8 @@ class Simulation:
         self.log = log
         self.on_first_record = on_first_record
         """Called once the step-0 record is on disk (``--overwrite`` then drops the earlier run)."""
+        self.attributes = dict(attributes or {})
+        """Extra global attributes of diagnostics.nc (a sweep instance's id and parameters)."""
         self._signal: int | None = None
 
     # -- diagnostics -----------------------------------------------------------------------------------------
@@ -178,6 +181,7 @@ class Simulation:
         attrs = global_attributes(scene.config.name, scene.text, scene.sha256, status)
         attrs["device"] = self.model.device
         attrs["phases"] = " ".join(self.model.phases)
+        attrs.update(self.attributes)
         write_dataset(
             diagnostics_dataset(self.records, self.metadata(), attrs), self.out_dir / "diagnostics.nc"
         )
