@@ -115,11 +115,18 @@ def _manifest_entries(sweep_dir: Path) -> tuple[dict[str, dict[str, Any]], list[
 
 
 def _write_atomic(ds: xr.Dataset, target: Path) -> None:
+    """Build the file in memory and replace ``target`` with plain writes, fsync and rename: HDF5 that meets
+    a full disk while writing its own file can crash the process (h5py issue 914), an OSError here cannot."""
+    data = memoryview(ds.to_netcdf(engine="netcdf4"))
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        try:
+            while data:
+                data = data[os.write(fd, data) :]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, target)
     finally:
         if tmp.exists():

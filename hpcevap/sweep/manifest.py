@@ -9,7 +9,7 @@ from typing import Any
 
 from hpcevap import __version__
 from hpcevap.errors import UserInputError
-from hpcevap.output.atomic import write_atomic
+from hpcevap.output.atomic import write_text
 
 FORMAT = "hpcevap-sweep-1"
 STATUSES = ("pending", "running", "complete", "failed", "interrupted")
@@ -43,4 +43,4 @@ def write_manifest(path: Path, data: dict[str, Any]) -> None:
     data["updated"] = now()
     data["hpcevap_version"] = __version__
     text = json.dumps(data, indent=1, sort_keys=False, default=float) + "\n"
-    write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    write_text(path, text)
