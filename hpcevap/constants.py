@@ -3,6 +3,9 @@
 ZERO_CELSIUS_K = 273.15
 """Kelvin at 0 degC [K]."""
 
+TRIPLE_POINT_K = 273.16
+"""Triple point of water [K] (ITS-90): the coldest liquid water the model has (no ice)."""
+
 R_WATER_VAPOR = 461.52
 """Specific gas constant of water vapour [J kg-1 K-1]: R / M_w = 8.314462618 / 0.018015268 (IAPWS-95)."""
 

@@ -117,6 +117,10 @@ class Model:
                 liquid=model.liquid,
                 surface=model.surface,
             )
+        if cfg.air is not None and cfg.air.saturation_adjustment:
+            from hpcevap.air.saturation_adjustment import SaturationAdjustment
+
+            model.extra.append(SaturationAdjustment(scene, launcher, model.air))  # last: after the exchange
         return model
 
     @property

@@ -21,7 +21,7 @@ from hpcevap.model import Model
 from hpcevap.output.checkpoint import CHECKPOINT_NAME, CheckpointData, read_checkpoint, write_checkpoint
 from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
-from hpcevap.output.variables import BUDGET_VARIABLES
+from hpcevap.output.variables import BUDGET_VARIABLES, WATER_RESERVOIRS
 from hpcevap.progress import Progress
 from hpcevap.schedules import IterationInterval
 from hpcevap.system import System
@@ -103,7 +103,7 @@ class Simulation:
         """Read every diagnostic (host reads) and close the water budget."""
         m = self.model
         rec: dict[str, float] = {"time": self.time, "step": float(self.step_count), "dt": self.dt}
-        for key in ("vapor_mass", "liquid_mass", "texel_water_mass"):
+        for key in WATER_RESERVOIRS:
             rec[key] = 0.0
         for system, key in self._reservoirs():
             rec[key] += system.water_mass()
@@ -124,7 +124,7 @@ class Simulation:
             rec["mean_rigid_temperature"] = float(np.sum(area * temperature) / np.sum(area))
         for system in m.systems:
             rec.update({k: float(v) for k, v in system.diagnostics().items()})
-        total = rec["vapor_mass"] + rec["liquid_mass"] + rec["texel_water_mass"]
+        total = sum(rec[key] for key in WATER_RESERVOIRS)
         rec["total_water_mass"] = total
         if self.initial_total is None:
             self.initial_total = total - rec["boundary_water_inflow"]

@@ -20,7 +20,13 @@ from typing import Literal
 import numpy as np
 import warp as wp
 
-from hpcevap.constants import LATENT_HEAT_VAPORIZATION, P_ATMOSPHERE, R_WATER_VAPOR, ZERO_CELSIUS_K
+from hpcevap.constants import (
+    LATENT_HEAT_VAPORIZATION,
+    P_ATMOSPHERE,
+    R_WATER_VAPOR,
+    TRIPLE_POINT_K,
+    ZERO_CELSIUS_K,
+)
 
 SaturationFormula = Literal["magnus", "iapws"]
 SATURATION_FORMULAS: tuple[str, ...] = ("magnus", "iapws")
@@ -39,6 +45,11 @@ WP_PC = 22.064e6  # Pa
 WP_A = (-7.85951783, 1.84408259, -11.7866497, 22.6807411, -15.9618719, 1.80122502)
 WP_A1, WP_A2, WP_A3, WP_A4, WP_A5, WP_A6 = WP_A  # scalars: Warp kernels cannot index a Python tuple
 WP_EXP = (1.0, 1.5, 3.0, 3.5, 4.0, 7.5)
+
+FORMULA_TEMPERATURE_RANGE_K = (TRIPLE_POINT_K, WP_TC)
+"""Where p_sat and L(T) of liquid water hold: the triple point (no ice is modelled) to the critical point
+(above it tau < 0 and the Wagner-Pruss series is undefined). The physical-bound monitors report
+temperatures outside it; the saturation adjustment leaves such cells alone."""
 
 # The saturated-liquid and saturated-vapour density equations of the same paper (Wagner & Pruss 1993, the
 # IAPWS 1992 "Revised Supplementary Release on Saturation Properties of Ordinary Water Substance", Eqs. 2,

@@ -130,6 +130,13 @@ class ScalarAdvection:
         """A sub-step state that never idles, for the limiter launches of the diffusion."""
         nx, ny, nz = air.shape
         self.cell_threads = (nx * ny * nz + BLOCK - 1) // BLOCK * BLOCK
+        self.carried: list[tuple[wp.array, wp.array, float]] = []
+        """Further water scalars moved like the vapour: (cell mass, nozzle density, ambient density)."""
+
+    def carry(self, q: wp.array, nozzle: wp.array, ambient: float) -> None:
+        """Move the cell water mass q with the air as the vapour is (same sub-steps, limiter, and booking of
+        what crosses open and nozzle faces in ``boundary_inflow``): the fog of ``saturation_adjustment``."""
+        self.carried.append((q, nozzle, ambient))
 
     def limit_and_apply(self, phase: str, q: wp.array, weight: float, substep: wp.array) -> None:
         """Donor-limit the face fluxes in ``air.flux``, book weight x the boundary inflow, add them to q."""
@@ -221,6 +228,8 @@ class ScalarAdvection:
         def substep() -> None:
             self._rk2(air.cell_vapor, air.nozzle_vapor_density, air.ambient_vapor_density, 0.5)
             self._rk2(air.heat, air.nozzle_temperature, air.ambient_temperature, 0.0)
+            for q, nozzle, ambient in self.carried:
+                self._rk2(q, nozzle, ambient, 0.5)
             L.launch(self.PHASE, advance_substep, 1, [self.substep, self.not_done])
 
         if self.use_while:

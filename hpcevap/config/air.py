@@ -87,6 +87,11 @@ class AirConfig(Section):
     thermal_diffusivity_m2_s: NonNegativeFloat = AIR_THERMAL_DIFFUSIVITY
     vapor_diffusivity_m2_s: NonNegativeFloat = VAPOR_DIFFUSIVITY_AIR
 
+    saturation_adjustment: bool = True
+    """Bulk condensation: vapour above saturation in an air cell becomes fog (cell condensate, carried with
+    the air, re-evaporating when the cell is sub-saturated) and releases its latent heat into the cell
+    (hpcevap.air.saturation_adjustment; not in the paper). False: the paper's model, where supersaturated air
+    keeps its vapour."""
     solve_flow: bool = True
     """False: a frozen wind field (no forces, velocity advection or projection); scalars are still moved."""
     advection_substeps: PositiveInt = 1

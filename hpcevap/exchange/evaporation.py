@@ -30,12 +30,12 @@ from __future__ import annotations
 import warp as wp
 
 from hpcevap.air.sampling import AirGridView, sample_air_velocity
-from hpcevap.constants import R_WATER_VAPOR
+from hpcevap.constants import R_WATER_VAPOR, TRIPLE_POINT_K
 from hpcevap.exchange.cells import air_weight, interp_vapor_pressure
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
 from hpcevap.thermo import EvaporationLaw, wp_saturation_vapor_pressure, wp_smith_rate
 
-T_FLOOR_K = 273.16
+T_FLOOR_K = TRIPLE_POINT_K
 """Evaporative cooling stops at the triple point of water [K] (no freezing is modelled)."""
 
 

@@ -6,7 +6,11 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
     "vapor_mass": {"units": "kg", "long_name": "mass of water vapour in the air cells"},
     "liquid_mass": {"units": "kg", "long_name": "mass of water in liquid particles"},
     "texel_water_mass": {"units": "kg", "long_name": "mass of water held by surface textures"},
-    "total_water_mass": {"units": "kg", "long_name": "vapour + liquid + texel water"},
+    "fog_water_mass": {
+        "units": "kg",
+        "long_name": "condensate suspended in the air cells (bulk condensation of supersaturated air)",
+    },
+    "total_water_mass": {"units": "kg", "long_name": "vapour + liquid + texel water + fog"},
     "boundary_water_inflow": {
         "units": "kg",
         "long_name": "cumulative net water mass in through open and inflow boundaries",
@@ -51,3 +55,6 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
     "step": {"units": "1", "long_name": "step number"},
 }
 """Written by every run: zero for a system the scene lacks, NaN for the mean temperature of one."""
+
+WATER_RESERVOIRS: tuple[str, ...] = ("vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass")
+"""The budget variables whose sum is ``total_water_mass``."""
