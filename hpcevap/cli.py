@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationDiverged as exc:
-        print(f"hpcevap: diverged: {exc}", file=sys.stderr)
+        print(f"hpcevap: {exc.what}: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
     except KeyboardInterrupt:
         print("hpcevap: interrupted", file=sys.stderr)

@@ -18,4 +18,14 @@ class SceneError(UserInputError):
 
 
 class SimulationDiverged(RuntimeError):
-    """A NaN or Inf appeared in a monitored quantity."""
+    """A NaN or Inf appeared in a monitored quantity. The CLI prints one line and exits with status 3."""
+
+    what = "diverged"
+    """The word the CLI's one line starts with."""
+
+
+class PhysicalBoundError(SimulationDiverged):
+    """The state broke a bound no valid physics can (a particle outside the domain, a negative mass, a NaN):
+    ``str()`` is the one line naming quantity, step and time (``hpcevap.monitors``)."""
+
+    what = "physical bound broken"

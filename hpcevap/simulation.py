@@ -18,10 +18,11 @@ import numpy as np
 from hpcevap.coupled import SolverCoupled
 from hpcevap.errors import SimulationDiverged, UserInputError
 from hpcevap.model import Model
+from hpcevap.monitors import PhysicalBounds
 from hpcevap.output.checkpoint import CHECKPOINT_NAME, CheckpointData, read_checkpoint, write_checkpoint
 from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
-from hpcevap.output.variables import BUDGET_VARIABLES, WATER_RESERVOIRS
+from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES, WATER_RESERVOIRS
 from hpcevap.progress import Progress
 from hpcevap.schedules import IterationInterval
 from hpcevap.system import System
@@ -90,6 +91,8 @@ class Simulation:
         self.diagnostics_schedule = IterationInterval(cfg.output.diagnostics_every_steps)
         self.checkpoint_schedule = IterationInterval(cfg.output.checkpoint_every_steps)
         self.nan_schedule = IterationInterval(cfg.output.nan_check_every_steps)
+        self.monitors = PhysicalBounds(model, self._log)
+        self.monitor_schedule = IterationInterval(cfg.output.monitor_every_steps)
         self.adaptive = cfg.time.adaptive if cfg.time.adaptive is not None else cfg.liquid is not None
         self.dt_schedule = IterationInterval(cfg.time.adaptive_every_steps if self.adaptive else 0)
         self.fields = FieldWriter(self.out_dir, model) if cfg.output.fields_every_steps else None
@@ -154,7 +157,7 @@ class Simulation:
                 )
 
     def metadata(self) -> dict[str, dict[str, str]]:
-        meta = dict(BUDGET_VARIABLES)
+        meta = dict(BUDGET_VARIABLES) | MONITOR_VARIABLES
         for system in self.model.systems:
             meta.update(system.variables)
         return meta
@@ -177,8 +180,12 @@ class Simulation:
         if self.records and self.records[-1]["step"] == float(self.step_count):
             return self.records[-1]
         rec = self.collect() if scheduled else self.collect_for_check()
+        counts, gross = self.monitors.watch(self.step_count, self.time, None if self.adaptive else self.dt)
+        rec.update(counts)
         rec["_scheduled"] = 1.0 if scheduled else 0.0
         self.records.append(rec)
+        if gross is not None:
+            raise gross  # after the append: diagnostics.nc keeps the record that broke the bound
         if scheduled:
             for system in self.model.systems:
                 system.reset_tallies()
@@ -251,6 +258,7 @@ class Simulation:
         self.last_evaporated = sim["last_evaporated"]
         self.last_condensed = sim["last_condensed"]
         self.records = [r for r in data.records if r.get("_scheduled", 1.0) == 1.0]
+        self.monitors.refuse_restored(path)
 
     # -- the loop --------------------------------------------------------------------------------------------
     def _done(self) -> str | None:
@@ -312,6 +320,8 @@ class Simulation:
             self.step_count += 1
             self.time += self.dt
             self.progress.update(self.step_count, self.time)
+            if self.monitor_schedule(self.step_count, self.time):
+                self.monitors.stop_on_gross(self.step_count, self.time)
             if self.nan_schedule(self.step_count, self.time):
                 rec = self.collect_for_check()
                 self.check_finite(rec)

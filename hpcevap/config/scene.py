@@ -53,6 +53,9 @@ class OutputConfig(Section):
     fields_every_steps: NonNegativeInt = 0
     """Field snapshots (fields.nc); 0 = none."""
     nan_check_every_steps: PositiveInt = 10
+    monitor_every_steps: NonNegativeInt = 0
+    """Physical-bound monitors (hpcevap.monitors) between diagnostics records as well; 0 = with each
+    diagnostics record only (they always run then, at the end and after a restore)."""
 
 
 class ThermoConfig(Section):

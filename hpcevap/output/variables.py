@@ -58,3 +58,32 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
 
 WATER_RESERVOIRS: tuple[str, ...] = ("vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass")
 """The budget variables whose sum is ``total_water_mass``."""
+
+MONITOR_VARIABLES: dict[str, dict[str, str]] = {
+    "bound_nonfinite_values": {
+        "units": "1",
+        "long_name": "state values that are NaN or Inf at the monitor check (gross: stops the run)",
+    },
+    "bound_negative_water_masses": {
+        "units": "1",
+        "long_name": "cells, particles and texels with negative water mass at the monitor check (gross)",
+    },
+    "bound_particles_outside_domain": {
+        "units": "1",
+        "long_name": "active liquid particles outside the domain box at the monitor check (gross)",
+    },
+    "bound_particles_inside_rigids": {
+        "units": "1",
+        "long_name": "active liquid particles whose centre lies inside a rigid body at the monitor check",
+    },
+    "bound_temperatures_out_of_range": {
+        "units": "1",
+        "long_name": "air cells, particles and texels with T outside the triple-to-critical-point range of "
+        "the saturation formulas at the monitor check (T <= 0 K is gross)",
+    },
+    "bound_supersaturated_cells": {
+        "units": "1",
+        "long_name": "air cells with relative humidity above 1 + 1e-3 at the monitor check",
+    },
+}
+"""Counts of the physical-bound monitors (hpcevap.monitors): every run writes all, zero while bounds hold."""

@@ -42,24 +42,28 @@ class Budget:
     vapor: list[float] = field(default_factory=list)
     liquid: list[float] = field(default_factory=list)
     texel: list[float] = field(default_factory=list)
+    fog: list[float] = field(default_factory=list)
     minima: list[float] = field(default_factory=list)
 
-    def parts(self) -> tuple[float, float, float, float]:
+    def parts(self) -> tuple[float, float, float, float, float]:
         m = self.model
         vap = m.air.water_mass()
         liq = m.liquid.water_mass() if m.liquid is not None else 0.0
         tex = m.surface.water_mass() if m.surface is not None else 0.0
+        fog = sum(s.water_mass() for s in m.extra if s.budget_variable == "fog_water_mass")
         inflow = float(m.air.boundary_inflow.numpy()[0])
-        return vap, liq, tex, inflow
+        return vap, liq, tex, fog, inflow
 
     def record(self) -> None:
-        vap, liq, tex, inflow = self.parts()
-        total = vap + liq + tex
+        vap, liq, tex, fog, inflow = self.parts()
+        total = vap + liq + tex + fog
         self.errors.append((total - self.initial - inflow) / max(total, 1e-300))
         self.vapor.append(vap)
         self.liquid.append(liq)
         self.texel.append(tex)
+        self.fog.append(fog)
         lows = [self.model.air.cell_vapor.numpy().min()]
+        lows += [s.cell_fog.numpy().min() for s in self.model.extra if s.name == "fog"]
         if self.model.liquid is not None:
             lows.append(self.model.liquid.particle_mass.numpy().min())
         if self.model.surface is not None:
@@ -77,8 +81,8 @@ def run(name: str, steps: int, extra: list[str] | tuple[str, ...] = (), dt: floa
     adaptive = dt is None and (cfg.adaptive if cfg.adaptive is not None else scene.config.liquid is not None)
     dt = dt if dt is not None else cfg.dt_s
     b = Budget(model)
-    vap, liq, tex, inflow = b.parts()
-    b.initial = vap + liq + tex - inflow
+    vap, liq, tex, fog, inflow = b.parts()
+    b.initial = vap + liq + tex + fog - inflow
     for k in range(steps):
         if adaptive and k % cfg.adaptive_every_steps == 0:
             bounds = [x for s in model.systems if (x := s.max_stable_dt()) is not None]

@@ -1,0 +1,134 @@
+"""Physical-bound monitors: a gross breach stops the run with exit 3 and one line naming quantity, step and
+time (status failed); a restored state that breaks a bound is refused with exit 2; soft breaches are
+counted and logged; a healthy run reports zero everywhere."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import warp as wp
+import xarray as xr
+
+from hpcevap import cli
+from hpcevap.config import load_scene
+from hpcevap.coupled import SolverCoupled
+from hpcevap.model import Model
+from hpcevap.output.variables import MONITOR_VARIABLES
+from hpcevap.simulation import Simulation
+
+SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
+TANK = [str(SCENES / "hydrostatic.toml"), "--set", "liquid.particle_spacing_m=0.01"]  # ~150 particles
+BOX = [str(SCENES / "humid_box.toml"), "--set", "air.cell_size_m=0.05"]  # 10^3 air cells
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
+    rc = cli.main(["run", *args, "--device", "cpu", "--quiet"])
+    return rc, capsys.readouterr().err
+
+
+def _poison_after(monkeypatch: pytest.MonkeyPatch, step: int, poison) -> None:
+    """From the ``step``-th step on, ``poison(model)`` right after each step (the next step's safeguard
+    would undo a moved particle, so the breach is re-made until the monitor sees it)."""
+    original = SolverCoupled.step
+    calls = {"n": 0}
+
+    def step_then_poison(self: SolverCoupled, dt: float) -> None:
+        original(self, dt)
+        calls["n"] += 1
+        if calls["n"] >= step:
+            poison(self.model)
+
+    monkeypatch.setattr(SolverCoupled, "step", step_then_poison)
+
+
+def _set(array: wp.array, index: int, value) -> None:
+    host = array.numpy()
+    host[index] = value
+    array.assign(host)
+
+
+def _first_active(model: Model) -> int:
+    return int(np.flatnonzero(model.liquid.particle_active.numpy())[0])
+
+
+@pytest.mark.parametrize(
+    ("quantity", "poison"),
+    [
+        (
+            "liquid particle outside the domain",
+            lambda m: _set(m.liquid.particle_x, _first_active(m), (0.5, 0.0, 0.0)),  # domain ends at 0.106
+        ),
+        ("negative particle mass", lambda m: _set(m.liquid.particle_mass, _first_active(m), -1.0e-9)),
+    ],
+)
+def test_gross_breach_stops_with_exit_3_naming_quantity_step_time(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, quantity: str, poison
+) -> None:
+    _poison_after(monkeypatch, 3, poison)
+    out = tmp_path / "run"
+    rc, err = _cli(
+        capsys, *TANK, "--out", str(out), "--steps", "20", "--set", "output.diagnostics_every_steps=5"
+    )
+    assert rc == 3
+    line = err.strip()
+    assert "\n" not in line and "Traceback" not in err
+    assert quantity in line and "liquid/particle_" in line
+    assert "at step 5, t = " in line  # the first check after the 3rd step: the record at step 5
+    ds = xr.open_dataset(out / "diagnostics.nc", decode_times=False)
+    assert ds.attrs["status"] == "failed"
+    variable = "bound_particles_outside_domain" if "outside" in quantity else "bound_negative_water_masses"
+    assert ds[variable].values[-1] == 1 and ds[variable].values[0] == 0  # the breach is a diagnostic too
+
+
+def test_monitor_between_records_catches_it_earlier(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _poison_after(monkeypatch, 2, lambda m: _set(m.liquid.particle_mass, _first_active(m), np.nan))
+    args = ["--set", "output.diagnostics_every_steps=10", "--set", "output.monitor_every_steps=1"]
+    rc, err = _cli(capsys, *TANK, "--out", str(tmp_path / "run"), "--steps", "20", *args)
+    assert rc == 3 and "non-finite particle mass" in err and "at step 2, t = " in err
+
+
+def test_restored_state_with_negated_vapour_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    rc, err = _cli(capsys, *BOX, "--out", str(out), "--steps", "4")
+    assert rc == 0, err
+    # a checkpoint whose vapour is negated (as a flipped sign bit would): written by the code itself, so that
+    # everything but the physics of the state is valid
+    scene = load_scene(SCENES / "humid_box.toml", ["air.cell_size_m=0.05"])
+    sim = Simulation(Model.from_scene(scene, "cpu"), out)
+    sim.resume()
+    air = sim.model.air
+    air.cell_vapor.assign(-air.cell_vapor.numpy())
+    sim.checkpoint()
+    before = (out / "diagnostics.nc").read_bytes()
+    rc, err = _cli(capsys, *BOX, "--out", str(out), "--steps", "8", "--resume")
+    assert rc == 2
+    line = err.strip()
+    assert "\n" not in line and "Traceback" not in err
+    assert "checkpoint.h5" in line and "systems/air/cell_vapor" in line and "negative vapour mass" in line
+    assert (out / "diagnostics.nc").read_bytes() == before  # nothing written
+
+
+def test_healthy_run_reports_zero_and_soft_breaches_are_logged(tmp_path: Path) -> None:
+    scene = load_scene(SCENES / "humid_box.toml", ["air.cell_size_m=0.05"])
+    model = Model.from_scene(scene, "cpu")
+    log = tmp_path / "log.txt"
+    with open(log, "w") as f:
+        sim = Simulation(model, tmp_path / "run", stop_step=6, log=f)
+        sim.run()
+        ds = xr.open_dataset(tmp_path / "run" / "diagnostics.nc", decode_times=False)
+        for name, attrs in MONITOR_VARIABLES.items():
+            assert np.all(ds[name].values == 0), name
+            assert ds[name].attrs["long_name"] == attrs["long_name"]
+        # a cold cell below the triple point: outside the formulas' range, a soft breach (logged, counted)
+        _set(model.air.cell_temperature, (0, 0, 0), 260.0)
+        counts, gross = sim.monitors.watch(6, 0.6)
+        assert gross is None and counts["bound_temperatures_out_of_range"] == 1
+    text = log.read_text()
+    assert "physical bound: air temperature outside the saturation formulas' range" in text
+    assert "260 to 260 K" in text
