@@ -3,7 +3,7 @@
     python -m postprocess.budget runs/humid_box [runs/other ...]
 
 prints, per run: initial and final total water, cumulative boundary inflow, the largest |mass_error| and
-its ratio to the total, and the final split between vapour, liquid and texel water.
+its ratio to the total, and the final split between vapour, liquid, texel water and fog.
 """
 
 from __future__ import annotations
@@ -36,6 +36,8 @@ def budget(ds: xr.Dataset) -> dict[str, float]:
         "final_vapor_kg": float(ds["vapor_mass"].values[-1]),
         "final_liquid_kg": float(ds["liquid_mass"].values[-1]),
         "final_texel_kg": float(ds["texel_water_mass"].values[-1]),
+        # fog (bulk condensate) is a fourth reservoir; files written before it existed have none
+        "final_fog_kg": float(ds["fog_water_mass"].values[-1]) if "fog_water_mass" in ds else 0.0,
         "simulated_time_s": float(ds["time"].values[-1]),
     }
 

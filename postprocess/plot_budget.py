@@ -29,8 +29,11 @@ def plot(run_dir: Path) -> Path:
         ("vapor_mass", "vapour"),
         ("liquid_mass", "liquid"),
         ("texel_water_mass", "texels"),
+        ("fog_water_mass", "fog"),
         ("total_water_mass", "total"),
     ):
+        if name not in ds:  # fog_water_mass: not in files written before bulk condensation existed
+            continue
         v = ds[name].values
         if np.any(v != 0):
             ax.plot(t, v, label=label)
