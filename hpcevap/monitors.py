@@ -39,7 +39,12 @@ from hpcevap.constants import R_WATER_VAPOR
 from hpcevap.errors import PhysicalBoundError, UserInputError
 from hpcevap.geometry.shapes_device import RigidShape, rigid_sdf
 from hpcevap.output.variables import MONITOR_VARIABLES
-from hpcevap.thermo import FORMULA_ID, FORMULA_TEMPERATURE_RANGE_K, wp_saturation_vapor_pressure_bare
+from hpcevap.thermo import (
+    FORMULA_ID,
+    FORMULA_TEMPERATURE_RANGE_K,
+    saturation_vapor_density,
+    wp_saturation_vapor_pressure_bare,
+)
 
 RELATIVE_HUMIDITY_TOLERANCE = 1.0e-3
 """Air cells may exceed saturation by this fraction before the monitor reports it: the saturation
@@ -47,6 +52,12 @@ adjustment leaves cells within ~1e-6 of saturation (float32 temperatures), and t
 of the exchange within 1e-6."""
 
 INSIDE_RIGID_TOLERANCE = 0.01
+
+NEGATIVE_MASS_TOLERANCE = 1.0e-9
+"""A water mass counts as negative below -this times its array's scale (a cell's saturation vapour at 20 degC
+or the ambient temperature, the liquid's base particle mass, the largest texel capacity). Algorithm 2 bounds
+cells to round-off, about -1e-15 of the total (tests/exchange/test_mass_exchange.py); a damaged or
+ill-computed mass is of the order of the scale itself."""
 """A particle counts as inside a rigid when its centre is deeper than this many particle spacings."""
 
 
@@ -144,18 +155,19 @@ def check_mass(
     mask: wp.array(dtype=wp.int32),
     use_mask: int,
     mask_value: int,
+    floor: wp.float64,
     slot_nonfinite: int,
     slot_negative: int,
     table: wp.array2d(dtype=wp.float64),
 ):
-    """A water mass is finite and >= 0 (exactly: every transfer is clamped, so -0 is the least it may be)."""
+    """A water mass is finite and not below ``floor`` (-``NEGATIVE_MASS_TOLERANCE`` times its scale)."""
     i = wp.tid()
     if not counted(mask, use_mask, mask_value, i):
         return
     m = values[i]
     if not wp.isfinite(m):
         report(table, slot_nonfinite, m, i)
-    elif m < wp.float64(0.0):
+    elif m < floor:
         report(table, slot_negative, m, i)
 
 
@@ -313,16 +325,27 @@ class PhysicalBounds:
         self.everything = wp.zeros(1, dtype=wp.int32, device=dev)
         """The mask argument of arrays checked in full (``use_mask = 0``)."""
         self.t_min, self.t_max = (float(t) for t in FORMULA_TEMPERATURE_RANGE_K)
+        air, surf = model.air, model.surface
+        self.cell_scale = 0.0
+        if air is not None:  # saturation vapour of one cell, the scale of its vapour and fog
+            t = max(air.ambient_temperature, 293.15)
+            self.cell_scale = float(saturation_vapor_density(t, air.formula)) * air.cell_volume
+        self.texel_scale = (
+            float(surf.texel_max_mass.numpy().max()) if surf is not None and surf.count else 0.0
+        )
 
     def _launch(self, kernel: Any, n: int, inputs: list) -> None:
         if n > 0:
             self.model.launcher.launch("monitors", kernel, n, [*inputs, self.table])
 
-    def _mass(self, values: wp.array, prefix: str, mask: wp.array | None = None, value: int = 0) -> None:
+    def _mass(
+        self, values: wp.array, prefix: str, scale: float, mask: wp.array | None = None, value: int = 0
+    ) -> None:
         use = 0 if mask is None else 1
         mask = self.everything if mask is None else mask
+        floor = wp.float64(-NEGATIVE_MASS_TOLERANCE * scale)
         slots = [INDEX[f"{prefix}_nonfinite"], INDEX[f"{prefix}_negative"]]
-        self._launch(check_mass, values.shape[0], [values, mask, use, value, *slots])
+        self._launch(check_mass, values.shape[0], [values, mask, use, value, floor, *slots])
 
     def _temperature(
         self, values: wp.array, prefix: str, mask: wp.array | None = None, value: int = 0
@@ -337,16 +360,18 @@ class PhysicalBounds:
     def check(self) -> list[Breach]:
         """Run every bound's kernel and read the table (one host read); the breaches, gross ones first."""
         m = self.model
+        if m.air is None and m.liquid is None and m.rigids is None and m.surface is None:
+            return []  # nothing monitored: no kernel, no read
         m.launcher.launch("monitors", reset_table, len(SLOTS), [self.table])
         air = m.air
         if air is not None:
             flag = air.cell_flag.flatten()
             vapor = air.cell_vapor.flatten()
             temperature = air.cell_temperature.flatten()
-            self._mass(vapor, "vapor")
+            self._mass(vapor, "vapor", self.cell_scale)
             fog = next((s for s in m.extra if s.name == "fog"), None)
             if fog is not None:
-                self._mass(fog.cell_fog.flatten(), "fog")
+                self._mass(fog.cell_fog.flatten(), "fog", self.cell_scale)
             self._temperature(temperature, "air_t", flag, int(AIR))
             limit = wp.float64(1.0 + RELATIVE_HUMIDITY_TOLERANCE)
             volume = wp.float64(air.cell_volume)
@@ -365,13 +390,13 @@ class PhysicalBounds:
             slots = wp.vec4i(*(INDEX[k] for k in PARTICLE_SLOTS))
             args = [act, liq.particle_x, liq.particle_v, *geometry, *tolerance, slots]
             self._launch(check_particles, liq.capacity, args)
-            self._mass(liq.particle_mass, "m", act, 1)
+            self._mass(liq.particle_mass, "m", liq.base_mass, act, 1)
             self._temperature(liq.particle_temperature, "t", act, 1)
         if m.rigids is not None and m.rigids.count > 0:
             self._temperature(m.rigids.rigid_temperature, "rt")
         surf = m.surface
         if surf is not None and surf.count > 0:
-            self._mass(surf.texel_mass, "tm")
+            self._mass(surf.texel_mass, "tm", self.texel_scale)
             self._temperature(surf.texel_temperature, "tt")
         table = self.table.numpy()
         out = [

@@ -117,3 +117,35 @@ def test_an_adjusted_cell_is_a_fixed_point(device: str) -> None:
     assert abs(vap2[0] - vap[0]) <= 3e-6 * vap[0]
     assert abs(t2[0] - t1[0]) <= 2 * 3.1e-5
     assert vap2[0] + fog2[0] == pytest.approx(v0, rel=4e-16)
+
+
+def test_fog_is_carried_with_the_air_and_booked_at_open_faces() -> None:
+    """Fog rides the air's conservative transport (the adjustment is not run here, so fog is a passive
+    scalar): it stays non-negative, drifts downstream, and what leaves through the open face is booked in
+    boundary_inflow with the vapour, so vapour + fog - inflow is conserved to round-off."""
+    from hpcevap.config import load_scene
+    from hpcevap.model import Model
+    from tests.air.helpers import SCENES, set_array
+
+    model = Model.from_scene(load_scene(SCENES / "humid_channel.toml", ["air.cell_size_m=0.0625"]), "cpu")
+    air, fog = model.air, model.extra[0]
+    assert fog.name == "fog"
+    puff = np.zeros(air.shape)
+    puff[10:13, 1:3, 1:3] = 1.0e-6  # kg per cell, a block of fog 3 cells before the outlet (16 x 4 x 4)
+    set_array(fog.cell_fog, puff)
+    start = air.water_mass() + fog.water_mass()
+    x = air.geometry.centres(0)
+    centroid0 = float(np.sum(puff.sum(axis=(1, 2)) * x) / puff.sum())
+    worst = 0.0
+    for _ in range(150):
+        air.step(0.02)
+        q = fog.cell_fog.numpy()
+        assert q.min() >= 0.0
+        inflow = float(air.boundary_inflow.numpy()[0])
+        total = air.water_mass() + fog.water_mass()
+        worst = max(worst, abs(total - start - inflow) / total)
+    q = fog.cell_fog.numpy()
+    # float64 face fluxes enter cells and the accumulator with one value each: round-off only
+    assert worst < 1e-12
+    assert float(np.sum(q.sum(axis=(1, 2)) * x) / q.sum()) > centroid0 + air.cell_size  # carried downstream
+    assert fog.water_mass() < 0.99 * puff.sum()  # and some of it out through the open x_max face
