@@ -132,3 +132,55 @@ def test_healthy_run_reports_zero_and_soft_breaches_are_logged(tmp_path: Path) -
     text = log.read_text()
     assert "physical bound: air temperature outside the saturation formulas' range" in text
     assert "260 to 260 K" in text
+
+
+DEVICES = [d.alias for d in wp.get_devices()]
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_each_bound_counts_exactly_what_breaks_it(device: str) -> None:
+    """The reductions on every device: breaches planted in known elements are counted once each, in the
+    right variable, with the right worst value and first index; gross and soft are told apart."""
+    from hpcevap.monitors import PhysicalBounds
+
+    box = Model.from_scene(load_scene(SCENES / "humid_box.toml", ["air.cell_size_m=0.05"]), device)
+    bounds = PhysicalBounds(box)
+    assert bounds.check() == []  # the initial state breaks nothing
+    air, fog = box.air, box.extra[0]
+    _set(air.cell_vapor, (1, 2, 3), -1.0e-7)
+    _set(air.cell_vapor, (4, 4, 4), -2.0e-7)
+    _set(air.cell_vapor, (5, 5, 5), 1.0e-3)  # RH ~ 60 in a (5 cm)^3 cell
+    _set(fog.cell_fog, (0, 0, 1), np.nan)
+    _set(air.cell_temperature, (9, 9, 9), 700.0)  # above the critical point: soft
+    _set(air.face_w, (0, 0, 0), np.inf)
+    found = {b.slot.what: b for b in bounds.check()}
+    neg = found["negative vapour mass"]
+    assert (neg.count, neg.low, neg.first) == (2, -2.0e-7, np.ravel_multi_index((1, 2, 3), air.shape))
+    assert found["non-finite fog mass"].count == 1 and found["non-finite air velocity"].count == 1
+    rh = found["relative humidity above 1 + 1e-3"]
+    assert rh.count == 1 and rh.high > 50 and not rh.slot.gross
+    hot = found["air temperature outside the saturation formulas' range"]
+    assert hot.count == 1 and hot.high == 700.0 and not hot.slot.gross
+    assert len(found) == 5
+    counts = bounds.counts(list(found.values()))
+    assert counts["bound_negative_water_masses"] == 2 and counts["bound_nonfinite_values"] == 2
+
+    tank = Model.from_scene(
+        load_scene(SCENES / "hydrostatic.toml", ["liquid.particle_spacing_m=0.01"]), device
+    )
+    bounds = PhysicalBounds(tank)
+    assert bounds.check() == []
+    liq = tank.liquid
+    active = np.flatnonzero(liq.particle_active.numpy())
+    _set(liq.particle_x, active[0], (0.2, 0.02, 0.02))  # 0.094 m beyond the domain's x_max = 0.106
+    _set(liq.particle_x, active[1], (0.048, 0.023, -0.001))  # inside the floor slab, 1 mm deep
+    _set(liq.particle_temperature, active[2], -5.0)
+    _set(liq.particle_mass, active[3], -1.0)
+    found = {b.slot.what: b for b in bounds.check()}
+    out = found["liquid particle outside the domain"]
+    assert out.count == 1 and out.first == active[0] and abs(out.high - 0.094) < 1e-6 and out.slot.gross
+    inside = found["liquid particle inside a rigid body"]
+    assert inside.count == 1 and abs(inside.high - 0.001) < 1e-6 and not inside.slot.gross
+    assert found["liquid temperature <= 0 K"].slot.gross
+    assert found["negative particle mass"].first == active[3]
+    assert len(found) == 4
