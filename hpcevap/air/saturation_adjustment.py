@@ -4,8 +4,9 @@ The paper condenses water only on surfaces (§6: "evaporation and condensation o
 liquid surfaces"), so air that is cooled below its dew point, or fed by a surface hotter than itself, holds
 any amount of vapour: a 90 degC pool in a 20 degC box reached a mean relative humidity of 3.66 (issue 9).
 Here every air cell is brought back to saturation at the end of each step, the standard warm-cloud
-"all-or-nothing" saturation adjustment (Kessler 1969; Soong & Ogura 1973; Rogers & Yau 1996, §7): vapour
-above saturation becomes condensate held in the cell (fog, ``cell_fog`` [kg], float64), releasing its
+"all-or-nothing" saturation adjustment (Kessler 1969, Meteor. Monogr. 10(32); Soong & Ogura 1973,
+J. Atmos. Sci. 30, 879): vapour above saturation becomes condensate held in the cell (fog, ``cell_fog``
+[kg], float64), releasing its
 latent heat into the cell's air; fog in a sub-saturated cell evaporates again, taking the latent heat back,
 until the cell is saturated or the fog is gone. Condensate is in equilibrium with the vapour (no
 supersaturation, no droplet growth law): the time scale of droplet growth in fog, seconds, is shorter than
@@ -23,9 +24,9 @@ heat changes T and p_sat(T) with it, d is found by Newton's method on f: f' = -1
 m_sat is convex in T, so f is concave and decreasing; from d = 0 the iterates reach the root from above
 after at most the first step and converge quadratically (the first step cannot exceed m_v - m_sat(T_0), so
 the vapour stays positive). Where the root lies below -m_f the fog evaporates completely (d = -m_f).
-L_0 is held at T_0 for the step, so the energy exchanged is one float64 number E = L_0 d: the vapour loses d,
-the fog gains d, the air gains E (T = T_0 + E / C); ``latent_heat_released`` tallies E in float64. A cycle
-condensing and re-evaporating at one temperature returns exactly what it took.
+L_0 is held at T_0 for the step, so the energy exchanged is one float64 number E = L_0 d: the vapour loses
+d, the fog gains d, the air gains E (T = T_0 + E / C); ``tallies[2]`` (``fog_latent_heat_released``) sums E
+in float64. A cycle condensing and re-evaporating at one temperature returns exactly what it took.
 
 Fog is carried with the air: ``AirSystem``'s scalar advection moves it in the same conservative, bounded,
 positive flux form and sub-steps as the vapour (``advection.py``), and fog leaving through open faces is
@@ -95,8 +96,8 @@ def adjustment(
     for _ in range(NEWTON_ITERATIONS):
         t = temperature_K + k * d
         ms = saturation_mass(t, volume, formula_id)
-        # d m_sat / dT by the Clausius-Clapeyron slope of p_sat along the same formula: a centred difference
-        # of the function itself keeps Newton consistent with f whichever formula is in use
+        # d m_sat / dT as a centred difference (+-1 mK) of m_sat itself, for either formula: its ~1e-7
+        # relative error only slows the last digits of Newton, the root is that of f
         dt_fd = wp.float64(1.0e-3)
         dms = (
             saturation_mass(t + dt_fd, volume, formula_id) - saturation_mass(t - dt_fd, volume, formula_id)
