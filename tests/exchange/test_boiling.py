@@ -145,8 +145,8 @@ def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
     def energy() -> float:
         return float(np.sum(q.particle_mass.numpy() * c * q.particle_temperature.numpy().astype(np.float64)))
 
-    def water() -> float:
-        return air.water_mass() + q.water_mass()
+    def water() -> float:  # vapour, liquid and the fog the boiled vapour makes in the cells above the drop
+        return air.water_mass() + q.water_mass() + sum(s.water_mass() for s in model.extra)
 
     w0, e0 = water(), energy()
     n0 = int(np.count_nonzero(q.particle_active.numpy()))
