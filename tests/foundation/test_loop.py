@@ -34,8 +34,8 @@ nan_check_every_steps = 1
 
 CONTRACT = [
     "vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass", "total_water_mass",
-    "boundary_water_inflow", "mass_error", "evaporation_rate", "condensation_rate", "particle_count", "mean_air_temperature",
-    "mean_liquid_temperature", "mean_rigid_temperature",
+    "boundary_water_inflow", "mass_error", "evaporation_rate", "condensation_rate", "particle_count",
+    "mean_air_temperature", "mean_liquid_temperature", "mean_rigid_temperature",
 ]  # fmt: skip
 
 
