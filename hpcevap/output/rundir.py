@@ -43,6 +43,8 @@ RUN_FILES = (
     "images",
     "budget.png",
     "fields.png",
+    "frames",
+    "render",
 )
 """What a run (and postprocess) writes in RUN_DIR; ``--overwrite`` replaces these and nothing else.
 ``diagnostics.nc`` comes first: moving it aside first is what lets a restart tell the states apart."""
