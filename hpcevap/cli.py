@@ -377,7 +377,7 @@ def _main(argv: list[str] | None, early: _EarlySignals) -> int:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationDiverged as exc:
-        print(f"hpcevap: diverged: {exc}", file=sys.stderr)
+        print(f"hpcevap: {exc.what}: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
     except OutputWriteError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)

@@ -20,6 +20,7 @@ from hpcevap.coupled import SolverCoupled
 from hpcevap.errors import EXIT_INCOMPLETE as EXIT_INCOMPLETE  # the status of an interrupted RunResult
 from hpcevap.errors import OutputWriteError, SimulationDiverged, UserInputError
 from hpcevap.model import Model
+from hpcevap.monitors import PhysicalBounds
 from hpcevap.output.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointData,
@@ -29,7 +30,7 @@ from hpcevap.output.checkpoint import (
 )
 from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
-from hpcevap.output.variables import BUDGET_VARIABLES
+from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES, WATER_RESERVOIRS
 from hpcevap.progress import Progress
 from hpcevap.schedules import IterationInterval
 from hpcevap.system import System
@@ -97,6 +98,8 @@ class Simulation:
         self.diagnostics_schedule = IterationInterval(cfg.output.diagnostics_every_steps)
         self.checkpoint_schedule = IterationInterval(cfg.output.checkpoint_every_steps)
         self.nan_schedule = IterationInterval(cfg.output.nan_check_every_steps)
+        self.monitors = PhysicalBounds(model, self._log)
+        self.monitor_schedule = IterationInterval(cfg.output.monitor_every_steps)
         self.adaptive = cfg.time.adaptive if cfg.time.adaptive is not None else cfg.liquid is not None
         self.dt_schedule = IterationInterval(cfg.time.adaptive_every_steps if self.adaptive else 0)
         self.fields = FieldWriter(self.out_dir, model) if cfg.output.fields_every_steps else None
@@ -120,7 +123,7 @@ class Simulation:
         """Read every diagnostic (host reads) and close the water budget."""
         m = self.model
         rec: dict[str, float] = {"time": self.time, "step": float(self.step_count), "dt": self.dt}
-        for key in ("vapor_mass", "liquid_mass", "texel_water_mass"):
+        for key in WATER_RESERVOIRS:
             rec[key] = 0.0
         for system, key in self._reservoirs():
             rec[key] += system.water_mass()
@@ -141,7 +144,7 @@ class Simulation:
             rec["mean_rigid_temperature"] = float(np.sum(area * temperature) / np.sum(area))
         for system in m.systems:
             rec.update({k: float(v) for k, v in system.diagnostics().items()})
-        total = rec["vapor_mass"] + rec["liquid_mass"] + rec["texel_water_mass"]
+        total = sum(rec[key] for key in WATER_RESERVOIRS)
         rec["total_water_mass"] = total
         if self.initial_total is None:
             self.initial_total = total - rec["boundary_water_inflow"]
@@ -171,7 +174,7 @@ class Simulation:
                 )
 
     def metadata(self) -> dict[str, dict[str, str]]:
-        meta = dict(BUDGET_VARIABLES)
+        meta = dict(BUDGET_VARIABLES) | MONITOR_VARIABLES
         for system in self.model.systems:
             meta.update(system.variables)
         return meta
@@ -195,8 +198,12 @@ class Simulation:
         if self.records and self.records[-1]["step"] == float(self.step_count):
             return self.records[-1]
         rec = self.collect() if scheduled else self.collect_for_check()
+        counts, gross = self.monitors.watch(self.step_count, self.time, None if self.adaptive else self.dt)
+        rec.update(counts)
         rec["_scheduled"] = 1.0 if scheduled else 0.0
         self.records.append(rec)
+        if gross is not None:
+            raise gross  # after the append: diagnostics.nc keeps the record that broke the bound
         if scheduled:
             for system in self.model.systems:
                 system.reset_tallies()
@@ -281,6 +288,7 @@ class Simulation:
             for i, r in enumerate(data.records)
             if r.get("_scheduled", 1.0) == 1.0 or (i == last and r["step"] == float(self.step_count))
         ]
+        self.monitors.refuse_restored(path)
 
     # -- the loop --------------------------------------------------------------------------------------------
     def _done(self) -> str | None:
@@ -352,6 +360,8 @@ class Simulation:
             self.step_count += 1
             self.time += self.dt
             self.progress.update(self.step_count, self.time)
+            if self.monitor_schedule(self.step_count, self.time):
+                self.monitors.stop_on_gross(self.step_count, self.time)
             if self.nan_schedule(self.step_count, self.time):
                 rec = self.collect_for_check()
                 self.check_finite(rec)

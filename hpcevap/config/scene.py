@@ -58,6 +58,9 @@ class OutputConfig(Section):
     render_images: bool = False
     """Also ray-cast a picture of each frame during the run (render/, paper §7)."""
     nan_check_every_steps: PositiveInt = 10
+    monitor_every_steps: NonNegativeInt = 0
+    """Physical-bound monitors (hpcevap.monitors) between diagnostics records as well; 0 = with each
+    diagnostics record only (they always run then, at the end and after a restore)."""
 
 
 class ThermoConfig(Section):
