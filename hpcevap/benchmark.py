@@ -1,104 +1,418 @@
-"""Step timing of a scene: median wall time per step (CUDA graph replay on GPUs) and per-phase times.
+"""``hpcevap bench``: time per step of scenes, by the paper's Table 1 columns, beside Table 1.
 
-    python -m hpcevap.benchmark SCENE [--set key=value ...] [--device cuda] [--steps 50] [--warmup 5]
-                                [--json FILE]
+    hpcevap bench [SCENE ...] [--device D] [--steps N] [--warmup W] [--set KEY=VALUE ...] [--out FILE]
 
-Costs about (warmup + 2 x steps) steps of the scene plus kernel compilation. Timings synchronise the
-device around every measured step (and around every phase for the phase table), after warm-up, and
-report medians. The seed of the later ``hpcevap bench`` command.
+SCENE is a scene file or the name of a shipped scene (``configs/scenes/NAME.toml``); none = the five paper
+scenes. Per scene:
+
+1. W warm-up steps (kernel compilation, graph capture; the adaptive dt is updated before each, as a run
+   does), then the dt is held fixed;
+2. N steps as a run takes them (one CUDA graph replay each on CUDA), each synchronised: median and fastest
+   ms per step, and after each (outside the timed interval) the iterations of the pressure PCG, the
+   scalar-advection sub-steps and the PCISPH iterations;
+3. the phases: on CUDA the step is captured once more with a timing event recorded on the stream wherever
+   the Table 1 column changes (``PhaseClock``), and that graph is replayed min(N, 10) times; a column's time
+   is the sum of its event intervals inside one replay (median over replays). An event cannot be recorded
+   inside a conditional node (a ``wp.capture_while`` / ``capture_if`` body), so such a loop counts to the
+   column that was running when it started. On the CPU (no events) the clock synchronises and reads the
+   wall clock at each column change instead; the record says which (``phase_method``);
+4. one step without a graph counts the kernel launches (every iteration of every device-side loop counted).
+
+Columns (paper Table 1): Ptcl = the liquid (SPH, its own neighbour search included), Grid = the air grid,
+Neigh = the coupling's neighbour search, Heat = heat transfer and interpolation (exchange and texel
+temperatures), Eva = evaporation and condensation (particles and textures). The paper's numbers are for a
+GeForce GTX Titan (C++/CUDA 8).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
+import subprocess
 import sys
 import time
-from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import warp as wp
+COLUMNS = ("Ptcl", "Grid", "Neigh", "Heat", "Eva")
+PAPER_SCENES = ("drop_notex", "drop", "sca_logo_tex", "sca_logo", "glass")
+PAPER_TABLE_1: dict[str, dict[str, Any]] = {
+    "drop_notex": {"row": "Drop (no tex)", "Ptcl": 18, "Grid": 65, "Neigh": 2, "Heat": 6, "Eva": 1,
+                   "dt_ms": 4},
+    "drop": {"row": "Drop", "Ptcl": 18, "Grid": 65, "Neigh": 11, "Heat": 6, "Eva": 26, "dt_ms": 4},
+    "sca_logo_tex": {"row": "SCA Logo Tex", "Ptcl": None, "Grid": 60, "Neigh": None, "Heat": 16, "Eva": 15,
+                     "dt_ms": 5},
+    "sca_logo": {"row": "SCA Logo", "Ptcl": 13, "Grid": 60, "Neigh": 8, "Heat": 17, "Eva": 31, "dt_ms": 5},
+    "glass": {"row": "Glass", "Ptcl": 210, "Grid": 31, "Neigh": 32, "Heat": 23, "Eva": 40, "dt_ms": 2},
+}  # fmt: skip
+"""Hochstetter & Kolb 2017, Table 1: ms per step by phase on a GeForce GTX Titan ('-' = None), and dtau."""
 
-from hpcevap.config import load_scene
-from hpcevap.coupled import SolverCoupled
-from hpcevap.errors import UserInputError
-from hpcevap.model import Model, resolve_device
+SCENES_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenes"
 
 
-def time_scene(scene_path: Path, overrides: list[str], device: str, steps: int, warmup: int) -> dict:
-    scene = load_scene(scene_path, overrides)
-    device = resolve_device(device)
-    t0 = time.perf_counter()
-    model = Model.from_scene(scene, device)
-    setup_s = time.perf_counter() - t0
-    solver = SolverCoupled(model)
-    dt = scene.config.time.dt_s
-    t0 = time.perf_counter()
-    for _ in range(warmup):
-        solver.step(dt)
-    wp.synchronize_device(device)
-    warmup_s = time.perf_counter() - t0
-    per_step = []
-    for _ in range(steps):
-        t = time.perf_counter()
-        solver.step(dt)
-        wp.synchronize_device(device)
-        per_step.append(time.perf_counter() - t)
-    launches_before = sum(model.launcher.counts.values())
-    model.launcher.timing = True
-    phase_samples: dict[str, list[float]] = defaultdict(list)
-    for _ in range(steps):
-        model.launcher.phase_seconds.clear()
-        solver.step(dt)
-        for name, seconds in model.launcher.phase_seconds.items():
-            phase_samples[name].append(seconds)
-    launches_per_step = (sum(model.launcher.counts.values()) - launches_before) / steps
-    model.launcher.timing = False
+def paper_step_ms(name: str) -> float | None:
+    row = PAPER_TABLE_1.get(name)
+    return None if row is None else float(sum(row[c] or 0 for c in COLUMNS))
+
+
+def column_of(phase: str) -> str:
+    """Table 1 column of a launcher phase (``"air.project"`` -> ``"Grid"``)."""
+    system = phase.split(".", 1)[0]
+    if system == "liquid":
+        return "Ptcl"
+    if system == "air":
+        return "Grid"
+    if phase == "exchange.neighbors":
+        return "Neigh"
+    if phase in ("exchange.heat", "surface.temperature"):
+        return "Heat"
+    if system in ("exchange", "surface"):
+        return "Eva"
+    return "other"
+
+
+class PhaseClock:
+    """Marks where the Table 1 column changes inside a step (``KernelLauncher.on_launch``).
+
+    CUDA: a timing event recorded on the device's stream (inside a graph capture an event record node) at
+    each change, from a pool made beforehand; changes inside a conditional body are not marked (CUDA allows
+    no event node there). CPU: the device is synchronised and the wall clock read at each change."""
+
+    def __init__(self, device: Any, capacity: int = 512) -> None:
+        import warp as wp
+
+        self.wp = wp
+        self.device = device
+        self.cuda = bool(device.is_cuda)
+        self.pool = [wp.Event(device, enable_timing=True) for _ in range(capacity)] if self.cuda else []
+        self.marks: list[tuple[str, Any]] = []
+        self.current: str | None = None
+        self.top: int | None = None  # handle of the graph being captured at the top level
+
+    def start(self) -> None:
+        self.marks.clear()
+        self.current = None
+        self.top = None
+        if self.cuda and self.device.captures.get(self.device.stream) is not None:
+            g = self.wp.capture_pause(device=self.device)  # learn the top-level graph's handle
+            self.top = g.graph.value
+            self.wp.capture_resume(g, device=self.device)
+        self._mark("start")
+
+    def _top_level(self) -> bool:
+        if not self.cuda or self.top is None:
+            return True
+        cap = self.device.captures.get(self.device.stream)
+        return cap is not None and cap.graph is not None and cap.graph.value == self.top
+
+    def _mark(self, column: str) -> None:
+        if self.cuda:
+            if len(self.marks) >= len(self.pool):
+                return  # pool spent: the rest counts to the last column marked
+            event = self.pool[len(self.marks)]
+            self.device.stream.record_event(event)
+            self.marks.append((column, event))
+        else:
+            self.wp.synchronize_device(self.device)
+            self.marks.append((column, time.perf_counter()))
+
+    def __call__(self, phase: str) -> None:
+        column = column_of(phase)
+        if column != self.current and self._top_level():
+            self.current = column
+            self._mark(column)
+
+    def stop(self) -> None:
+        self._mark("end")
+
+    def columns_ms(self) -> dict[str, float]:
+        """Milliseconds per column of the step just run (after synchronising)."""
+        self.wp.synchronize_device(self.device)
+        out: dict[str, float] = {}
+        for i, ((column, a), (_, b)) in enumerate(zip(self.marks[:-1], self.marks[1:], strict=True)):
+            if i == 0:  # before the first launch: host work of the first column's system
+                column = self.marks[1][0] if self.marks[1][0] != "end" else "other"
+            ms = self.wp.get_event_elapsed_time(a, b, False) if self.cuda else 1e3 * (b - a)
+            out[column] = out.get(column, 0.0) + ms
+        return out
+
+    def total_ms(self) -> float:
+        (_, a), (_, b) = self.marks[0], self.marks[-1]
+        return self.wp.get_event_elapsed_time(a, b, False) if self.cuda else 1e3 * (b - a)
+
+
+def resolve_scene(name: str) -> Path:
+    path = Path(name)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    return SCENES_DIR / f"{name}.toml"
+
+
+def commit() -> str:
+    try:
+        root = Path(__file__).resolve().parents[1]
+        run = lambda *a: subprocess.run(  # noqa: E731
+            ["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        rev = run("rev-parse", "--short", "HEAD")
+        return rev + ("-dirty" if run("status", "--porcelain", "--untracked-files=no") else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _stable_dt(model: Any) -> float:
+    """The dt a run would take now (Simulation._update_dt's rule)."""
+    from hpcevap.simulation import quantised_dt
+
+    dt_s = model.scene.config.time.dt_s
+    bounds = [b for s in model.systems if (b := s.max_stable_dt()) is not None]
+    bound = min([dt_s, *bounds])
+    return quantised_dt(dt_s, bound) if bound > 0.0 and math.isfinite(bound) else dt_s
+
+
+def _iterations(model: Any) -> dict[str, int]:
+    """Iterations of the iterative solvers in the last step (host reads, outside timed intervals)."""
+    out: dict[str, int] = {}
+    air, liquid = model.air, model.liquid
+    if air is not None:
+        if air.cfg.solve_flow:
+            out["pressure_pcg"] = air.pressure_solver.last()[0]
+        out["advection_substeps"] = air.advection.last()[0]
+        if air.cfg.thermal_diffusivity_m2_s > 0.0:
+            out["heat_diffusion_pcg"] = air.diffusion_solver.last()[0]
+    if liquid is not None and getattr(liquid, "capacity", 0) > 0:
+        from hpcevap.liquid import pcisph
+
+        out["pcisph"] = int(liquid.solver_state.numpy()[pcisph.ITERATIONS])
+    return out
+
+
+def _summary(samples: list[dict[str, int]]) -> dict[str, dict[str, float]]:
+    keys = sorted({k for s in samples for k in s})
     return {
-        "scene": scene.config.name,
-        "overrides": overrides,
-        "device": device,
-        "device_name": wp.get_device(device).name,
-        "graph": solver.use_graph,
-        "setup_s": setup_s,
-        "warmup_s": warmup_s,
-        "steps": steps,
-        "step_ms_median": 1e3 * statistics.median(per_step),
-        "step_ms_min": 1e3 * min(per_step),
-        "launches_per_step": launches_per_step,
-        "phase_ms_median": {k: 1e3 * statistics.median(v) for k, v in phase_samples.items()},
-        "air_cells": getattr(model.air, "shape", None),
-        "liquid_capacity": getattr(model.liquid, "capacity", None),
-        "texels": getattr(model.surface, "count", None),
-        "rigid_particles": getattr(model.rigids, "count", None),
+        k: {
+            "median": float(statistics.median(v)),
+            "min": float(min(v)),
+            "max": float(max(v)),
+        }
+        for k in keys
+        if (v := [s[k] for s in samples if k in s])
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hpcevap.benchmark", description=__doc__.split("\n")[0])
-    p.add_argument("scene", type=Path)
-    p.add_argument("--set", dest="overrides", action="append", default=[])
-    p.add_argument("--device", default="best")
-    p.add_argument("--steps", type=int, default=50)
-    p.add_argument("--warmup", type=int, default=5)
-    p.add_argument("--json", type=Path)
-    args = p.parse_args(argv)
-    try:
-        result = time_scene(args.scene, args.overrides, args.device, args.steps, args.warmup)
-    except UserInputError as exc:
-        print(f"benchmark: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"{result['scene']} on {result['device_name']} ({result['device']}), graph={result['graph']}")
-    print(
-        f"  step: median {result['step_ms_median']:.3f} ms, min {result['step_ms_min']:.3f} ms, "
-        f"{result['launches_per_step']:.0f} launches/step; set-up {result['setup_s']:.2f} s"
+def time_scene(
+    scene_path: Path,
+    overrides: list[str],
+    device: str = "best",
+    steps: int = 30,
+    warmup: int = 10,
+    dt: float | None = None,
+    phase_steps: int = 10,
+) -> dict[str, Any]:
+    """Bench one scene (module docstring); returns the record written to ``--out``."""
+    import warp as wp
+
+    from hpcevap.config import load_scene
+    from hpcevap.coupled import SolverCoupled
+    from hpcevap.model import Model, resolve_device
+
+    scene = load_scene(scene_path, overrides)
+    device = resolve_device(device)
+    cfg = scene.config
+    t0 = time.perf_counter()
+    model = Model.from_scene(scene, device)
+    setup_s = time.perf_counter() - t0
+    dev = model.launcher.device
+    solver = SolverCoupled(model)
+    adaptive = dt is None and (cfg.time.adaptive if cfg.time.adaptive is not None else cfg.liquid is not None)
+    step_dt = cfg.time.dt_s if dt is None else dt
+    t0 = time.perf_counter()
+    for _ in range(warmup):
+        if adaptive:
+            step_dt = _stable_dt(model)
+        solver.step(step_dt)
+    wp.synchronize_device(dev)
+    warmup_s = time.perf_counter() - t0
+
+    per_step, iterations = [], []
+    for _ in range(steps):
+        t = time.perf_counter()
+        solver.step(step_dt)
+        wp.synchronize_device(dev)
+        per_step.append(time.perf_counter() - t)
+        iterations.append(_iterations(model))
+
+    def step_systems(dt: float) -> None:  # SolverCoupled's step without its graph
+        for system in model.systems:
+            system.step(dt)
+
+    clock = PhaseClock(dev)
+    model.launcher.on_launch = clock
+    columns: dict[str, list[float]] = {}
+    phased_totals = []
+    method = "cuda events in graph" if clock.cuda else "cpu wall clock, synchronised at each column change"
+    graph = None
+    if clock.cuda and solver.use_graph:
+        try:
+            with wp.ScopedCapture(device=dev) as capture:
+                clock.start()
+                step_systems(step_dt)
+                clock.stop()
+            graph = capture.graph
+        except RuntimeError as exc:  # an event where CUDA allows none: fall back to steps without a graph
+            method = f"cuda events, steps without a graph (capture with events failed: {exc})"
+    elif clock.cuda:
+        method = "cuda events, steps without a graph"
+    for _ in range(max(1, min(steps, phase_steps))):
+        if graph is not None:
+            wp.capture_launch(graph)
+        else:
+            clock.start()
+            step_systems(step_dt)
+            clock.stop()
+        for column, ms in clock.columns_ms().items():
+            columns.setdefault(column, []).append(ms)
+        phased_totals.append(clock.total_ms())
+    model.launcher.on_launch = None
+
+    before = sum(model.launcher.counts.values())
+    step_systems(step_dt)  # no graph: every launch of every loop iteration is counted
+    wp.synchronize_device(dev)
+    launches = sum(model.launcher.counts.values()) - before
+
+    name = cfg.name
+    paper = PAPER_TABLE_1.get(name)
+    median_ms = 1e3 * statistics.median(per_step)
+    return {
+        "scene": name,
+        "scene_file": str(scene_path),
+        "overrides": overrides,
+        "device": device,
+        "device_name": dev.name,
+        "warp": wp.config.version,
+        "commit": commit(),
+        "graph": solver.use_graph,
+        "setup_s": setup_s,
+        "warmup_steps": warmup,
+        "warmup_s": warmup_s,
+        "steps": steps,
+        "dt_s": step_dt,
+        "step_ms_median": median_ms,
+        "step_ms_min": 1e3 * min(per_step),
+        "step_ms_max": 1e3 * max(per_step),
+        "phase_method": method,
+        "phase_steps": len(phased_totals),
+        "phase_ms_median": {c: statistics.median(v) for c, v in columns.items()},
+        "phased_step_ms_median": statistics.median(phased_totals),
+        "iterations": _summary(iterations),
+        "launches_per_step": launches,
+        "air_cells": list(model.air.shape) if model.air is not None else None,
+        "liquid_particles": (
+            int(model.liquid.particle_active.numpy().sum()) if model.liquid is not None else None
+        ),
+        "rigid_particles": getattr(model.rigids, "count", None),
+        "texels": getattr(model.surface, "count", None),
+        "paper": paper,
+        "paper_step_ms": paper_step_ms(name),
+        "speedup": (paper_step_ms(name) / median_ms) if paper is not None else None,
+    }
+
+
+def _fmt(v: float | None, width: int = 7, digits: int = 2) -> str:
+    return f"{'-':>{width}}" if v is None else f"{v:{width}.{digits}f}"
+
+
+def table(records: list[dict[str, Any]]) -> str:
+    """The records beside Table 1: ours / paper per column, step, dt and the speed-up."""
+    head = f"{'scene':14s} {'dt[ms]':>7s} {'step[ms]':>9s} " + " ".join(f"{c:>15s}" for c in COLUMNS)
+    lines = [
+        head + f" {'paper step':>10s} {'paper dt':>8s} {'speed-up':>8s}",
+        f"{'':14s} {'':7s} {'median':>9s} " + " ".join(f"{'ours / paper':>15s}" for _ in COLUMNS),
+    ]
+    for r in records:
+        paper = r["paper"] or {}
+        cells = []
+        for c in COLUMNS:
+            ours = r["phase_ms_median"].get(c)
+            ref = paper.get(c)
+            cells.append(f"{_fmt(ours, 7, 3)} /{_fmt(ref, 6, 0)}")
+        lines.append(
+            f"{r['scene']:14s} {1e3 * r['dt_s']:7.3f} {r['step_ms_median']:9.3f} "
+            + " ".join(cells)
+            + f" {_fmt(r['paper_step_ms'], 10, 0)} {_fmt(paper.get('dt_ms'), 8, 0)}"
+            + f" {_fmt(r['speedup'], 7, 1)}{'x' if r['speedup'] else ' '}"
+        )
+    r0 = records[0] if records else {}
+    lines.append(
+        f"device {r0.get('device_name')} ({r0.get('device')}), warp {r0.get('warp')}, "
+        f"commit {r0.get('commit')}; paper: GeForce GTX Titan. Phases: " + str(r0.get("phase_method"))
     )
-    for name, ms in result["phase_ms_median"].items():
-        print(f"  phase {name:10s} {ms:8.3f} ms (synchronised, no graph)")
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2))
+    for r in records:
+        its = ", ".join(f"{k} {v['median']:.0f} (max {v['max']:.0f})" for k, v in r["iterations"].items())
+        other = r["phase_ms_median"].get("other")
+        lines.append(
+            f"  {r['scene']}: {r['launches_per_step']} launches/step; iterations per step: {its}; "
+            f"fastest step {r['step_ms_min']:.3f} ms; phased step {r['phased_step_ms_median']:.3f} ms"
+            + (f"; other {other:.3f} ms" if other is not None else "")
+            + f"; cells {r['air_cells']}, particles {r['liquid_particles']}, rigid {r['rigid_particles']},"
+            f" texels {r['texels']}"
+        )
+    return "\n".join(lines)
+
+
+def add_parser(sub: Any) -> Callable[[argparse.Namespace], int]:
+    """The ``bench`` subcommand on ``hpcevap``'s subparsers; returns its command function."""
+    p = sub.add_parser(
+        "bench", help="time scenes beside the paper's Table 1", description=__doc__.split("\n")[0]
+    )
+    p.add_argument(
+        "scenes", nargs="*", metavar="SCENE", help="scene file or shipped name (default: the paper scenes)"
+    )
+    p.add_argument("--device", default="best", help="cpu, cuda, cuda:N or best (default: best present)")
+    p.add_argument("--steps", type=int, default=30, help="timed steps per scene (default 30)")
+    p.add_argument("--warmup", type=int, default=10, help="untimed steps first (default 10)")
+    p.add_argument("--dt", type=float, help="fixed dt [s] (default: the dt a run takes)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, help="write the records as JSON")
+    return command
+
+
+def command(args: argparse.Namespace) -> int:
+    from hpcevap.errors import UserInputError
+
+    if args.steps < 1 or args.warmup < 0:
+        raise UserInputError("bench: --steps must be >= 1 and --warmup >= 0")
+    names = args.scenes or list(PAPER_SCENES)
+    paths = [resolve_scene(n) for n in names]
+    for n, path in zip(names, paths, strict=True):
+        if not path.is_file():
+            shipped = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.toml")))
+            raise UserInputError(f"bench: scene {n!r} not found; allowed: a scene file or one of {shipped}")
+    records = []
+    for path in paths:
+        records.append(time_scene(path, args.overrides, args.device, args.steps, args.warmup, args.dt))
+        print(table(records[-1:]).splitlines()[2], flush=True)
+    print(table(records))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(records, indent=2))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hpcevap.errors import UserInputError
+
+    p = argparse.ArgumentParser(prog="hpcevap")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = add_parser(sub)
+    try:
+        return run(p.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)]))
+    except UserInputError as exc:
+        print(f"hpcevap: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``hpcevap run | validate | info``. Bad input: one line on stderr, exit status 2, nothing written."""
+"""``hpcevap run | validate | bench | info``. Bad input: one line on stderr, exit 2, nothing written."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from hpcevap.parallel.rank import is_root
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
+_COMMANDS: dict = {}  # subcommands that modules add to the parser (``bench``)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,6 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("scene", type=Path)
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
+    from hpcevap.benchmark import add_parser as add_bench
+
+    _COMMANDS["bench"] = add_bench(sub)
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
@@ -190,7 +194,7 @@ class _Tee:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info}[args.command](args)
+        return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info, **_COMMANDS}[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

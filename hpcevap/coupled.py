@@ -25,11 +25,10 @@ class SolverCoupled:
 
     def _step_systems(self, dt: float) -> None:
         for system in self.model.systems:
-            with self.model.launcher.phase(system.name):
-                system.step(dt)
+            system.step(dt)
 
     def step(self, dt: float) -> None:
-        if not self.use_graph or self.model.launcher.timing:
+        if not self.use_graph:
             self._step_systems(dt)
             return
         graph = self._graphs.get(dt)

@@ -1,16 +1,15 @@
 """Kernel launches of one simulation, counted by phase.
 
 Every kernel of a system goes through its simulation's ``KernelLauncher``: that is how a test proves that a
-scene without liquid launches no liquid kernel, and how ``bench`` times phases. There is one launcher per
-simulation object (no global state), so several simulations can share a process.
+scene without liquid launches no liquid kernel, and how ``bench`` times phases (``on_launch`` is called
+with each launch's phase before it is enqueued). There is one launcher per simulation object (no global
+state), so several simulations can share a process.
 """
 
 from __future__ import annotations
 
-import time
 from collections import Counter
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import warp as wp
@@ -22,8 +21,7 @@ class KernelLauncher:
     def __init__(self, device: wp.context.Device | str) -> None:
         self.device = wp.get_device(device)
         self.counts: Counter[str] = Counter()
-        self.timing = False
-        self.phase_seconds: Counter[str] = Counter()
+        self.on_launch: Callable[[str], None] | None = None
 
     def launch(
         self,
@@ -36,20 +34,10 @@ class KernelLauncher:
         block_dim: int = 256,
     ) -> None:
         self.counts[phase] += 1
+        if self.on_launch is not None:
+            self.on_launch(phase)
         wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device, block_dim=block_dim)
 
     def count(self, prefix: str) -> int:
         """Launches so far whose phase is ``prefix`` or starts with ``prefix + '.'``."""
         return sum(n for p, n in self.counts.items() if p == prefix or p.startswith(prefix + "."))
-
-    @contextmanager
-    def phase(self, name: str) -> Iterator[None]:
-        """Wall time of a phase, synchronised, only when ``timing`` is on (never inside a graph capture)."""
-        if not self.timing:
-            yield
-            return
-        wp.synchronize_device(self.device)
-        t0 = time.perf_counter()
-        yield
-        wp.synchronize_device(self.device)
-        self.phase_seconds[name] += time.perf_counter() - t0

@@ -1,0 +1,65 @@
+"""``hpcevap bench`` on the CPU at tiny sizes: the records, the Table 1 columns, and the phase clock."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+import warp as wp
+
+from hpcevap import benchmark
+from hpcevap.cli import main
+
+TINY = {
+    "humid_box": ["air.cell_size_m=0.0625"],  # 8^3 cells
+    "drop_notex": ["air.cell_size_m=0.008", "liquid.particle_spacing_m=0.002"],  # 16^3 cells, ~20 particles
+}
+
+
+def test_paper_table_1_rows_are_the_papers_step_times() -> None:
+    # §8 text: Drop (no tex) "grid solver 65 ms ... particle simulation 18 ms ... coupling 9 ms" = 92 ms;
+    # SCA Logo Tex 60 + 31; SCA Logo 60 + 56 + 13; Glass 210 + 31 + 95. For Drop the text says the coupling
+    # "increased to 53 ms", but the table's Neigh, Heat and Eva (11, 6, 26) sum to 43: the table is used.
+    expected = {"drop_notex": 92, "drop": 18 + 65 + 43, "sca_logo_tex": 91, "sca_logo": 129, "glass": 336}
+    assert {n: benchmark.paper_step_ms(n) for n in expected} == expected
+
+
+def test_phase_clock_attributes_wall_time_to_the_right_column() -> None:
+    clock = benchmark.PhaseClock(wp.get_device("cpu"))
+    clock.start()
+    for phase, seconds in (("liquid.move", 0.03), ("air.project", 0.01), ("liquid.pressure", 0.02)):
+        clock(phase)
+        time.sleep(seconds)
+    clock("exchange.neighbors")
+    clock.stop()
+    ms = clock.columns_ms()
+    # sleep() waits at least as long as asked; 15 ms of slack covers a loaded 2-core machine.
+    assert 50.0 <= ms["Ptcl"] <= 65.0 and 10.0 <= ms["Grid"] <= 25.0 and ms["Neigh"] < 5.0
+    assert abs(sum(ms.values()) - clock.total_ms()) < 1e-9  # every interval is counted once
+
+
+@pytest.mark.parametrize("name", sorted(TINY))
+def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, capsys) -> None:
+    out = tmp_path / "bench.json"
+    args = ["bench", name, "--device", "cpu", "--steps", "3", "--warmup", "1", "--out", str(out)]
+    assert main([*args, *(x for s in TINY[name] for x in ("--set", s))]) == 0
+    (rec,) = json.loads(out.read_text())
+    assert rec["device"] == "cpu" and rec["steps"] == 3 and rec["launches_per_step"] > 0
+    assert rec["step_ms_min"] <= rec["step_ms_median"] <= rec["step_ms_max"]
+    columns = set(rec["phase_ms_median"])
+    its = rec["iterations"]
+    assert 1 <= its["pressure_pcg"]["max"] <= 300  # converged within pcg_max_iterations
+    if name == "humid_box":  # air only: nothing in the particle or coupling columns
+        assert columns == {"Grid"} and rec["paper"] is None and rec["speedup"] is None
+    else:
+        assert columns == set(benchmark.COLUMNS) and 1 <= its["pcisph"]["min"]
+        assert rec["speedup"] == pytest.approx(92.0 / rec["step_ms_median"])
+    assert name in capsys.readouterr().out
+
+
+def test_unknown_scene_is_one_line_and_exit_2(capsys) -> None:
+    assert main(["bench", "no_such_scene", "--device", "cpu"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no_such_scene" in err and "humid_box" in err and len(err.splitlines()) == 1
