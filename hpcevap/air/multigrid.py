@@ -13,10 +13,19 @@ scale. Trilinear P with its transpose has transfer orders 2 + 2 > 2, enough for 
 converge at a rate independent of h (Trottenberg, Oosterlee & Schueller 2001, §2.7, §5.3.4).
 
 Smoother. Red-black Gauss-Seidel: ``sweeps`` red-then-black passes before the coarse correction and as
-many black-then-red passes after it (the adjoint order), a symmetric forward/backward pair at the
-coarsest level. With R = c P^T, symmetric coarse operators and an adjoint pair of smoothers the V-cycle is
-a symmetric positive definite linear operator, which is what CG needs of a preconditioner (Tatebe 1993).
-Every kernel returns at once when the PCG has converged (``state[0]``), so a fixed-count loop stays valid.
+many black-then-red passes after it (the adjoint order); at the coarsest level, symmetric lexicographic
+Gauss-Seidel in a single one-thread launch. With R = c P^T, symmetric coarse operators and an adjoint pair
+of smoothers the V-cycle is a symmetric positive definite linear operator, which is what CG needs of a
+preconditioner (Tatebe 1993). Every kernel returns at once when the PCG has converged (``state[0]``), so a
+fixed-count loop stays valid.
+
+Launches (the step is a CUDA graph of small kernels, so their count sets its time at 64^3). Each level's
+diagonal, 0 off its unknowns, is computed once per solve, and z is kept 0 off the unknowns, so a sweep
+reads no cell flags. The residual is computed inside the restriction, on the red cells only: the black
+half sweep just before solved the black rows, so their residual is zero. The coarse correction is added
+inside the first post-smoothing half sweep (``smooth_prolonged``), and the last half sweep on level 0 also
+sums the PCG's r.z (``smooth_dot``). A level costs 5 launches per V-cycle instead of 7, and the PCG
+iteration 4 besides the V-cycle instead of 6; the operator is the same.
 """
 
 from __future__ import annotations
@@ -25,7 +34,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.grid import AIR, SOLID, is_air, shifted
-from hpcevap.air.pcg import SevenPointOperator, op_apply, op_diag, set_operator
+from hpcevap.air.pcg import BLOCK, SevenPointOperator, padded_cell, set_operator, unravel
 from hpcevap.launch import KernelLauncher
 
 
@@ -47,145 +56,20 @@ def weight_1d(i: int, c: int, nc: int) -> wp.float64:
 
 
 @wp.func
-def decoupled(op: SevenPointOperator, c: wp.vec3i) -> bool:
-    """An air cell whose row of A is zero (no air neighbour, no open face, c0 = 0): the V-cycle leaves it
-    out (z = 0, residual 0). Smoothing it with a stand-in diagonal while the residual used the zero row
-    made M unsymmetric (measured |<M a, b> - <a, M b>| ~ 1e-4 relative on random solids)."""
-    if op.c0 > wp.float64(0.0):
-        return False
-    if op.dirichlet != 0 and op.open_count[c[0], c[1], c[2]] > 0:
-        return False
-    for axis in range(3):
-        for side in range(2):
-            if is_air(op.cell_flag, shifted(c, axis, 2 * side - 1)):
-                return False
-    return True
+def taps(c: int, nf: int, nc: int) -> wp.vec4d:
+    """P weights of coarse index c for the fine indices 2c - 1 .. 2c + 2 along one axis (0 off the grid)."""
+    w = wp.vec4d()
+    for a in range(4):
+        i = 2 * c - 1 + a
+        if i >= 0 and i < nf:
+            w[a] = weight_1d(i, c, nc)
+    return w
 
 
-@wp.kernel
-def coarsen_flags(fine_flag: wp.array3d(dtype=wp.int32), coarse_flag: wp.array3d(dtype=wp.int32)):
-    """Coarse cell is air when any child is air (else solid: not an unknown at that level)."""
-    I, J, K = wp.tid()
-    out = SOLID
-    for a in range(2):
-        for b in range(2):
-            for c in range(2):
-                if is_air(fine_flag, wp.vec3i(2 * I + a, 2 * J + b, 2 * K + c)):
-                    out = AIR
-    coarse_flag[I, J, K] = out
-
-
-@wp.kernel
-def rb_sweep(
-    color: int,
-    first: int,
-    r: wp.array3d(dtype=wp.float64),
-    op: SevenPointOperator,
-    z: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """One Gauss-Seidel half sweep over the cells with (i + j + k) % 2 == color: z_i = (r_i + c1 sum_nb z_nb)
-    / d_i (the row of A solved for z_i). ``first``: start from z = 0, so the red cells get r / d and all
-    other cells 0 (the initial zeroing folded into the first half sweep)."""
-    if state[0] != 0:
-        return
-    i, j, k = wp.tid()
-    c = wp.vec3i(i, j, k)
-    mine = (i + j + k) % 2 == color
-    if op.cell_flag[i, j, k] != AIR:
-        z[i, j, k] = wp.float64(0.0)
-        return
-    d = op_diag(op, c)
-    if decoupled(op, c):
-        z[i, j, k] = wp.float64(0.0)
-        return
-    if first != 0:
-        if mine:
-            z[i, j, k] = r[i, j, k] / d
-        else:
-            z[i, j, k] = wp.float64(0.0)
-        return
-    if not mine:
-        return
-    s = wp.float64(0.0)
-    for axis in range(3):
-        for side in range(2):
-            nb = shifted(c, axis, 2 * side - 1)
-            if is_air(op.cell_flag, nb):
-                s += z[nb[0], nb[1], nb[2]]
-    z[i, j, k] = (r[i, j, k] + op.c1 * s) / d
-
-
-@wp.kernel
-def residual(
-    r: wp.array3d(dtype=wp.float64),
-    z: wp.array3d(dtype=wp.float64),
-    op: SevenPointOperator,
-    out: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """out = r - A z on the coupled air cells (0 elsewhere)."""
-    if state[0] != 0:
-        return
-    i, j, k = wp.tid()
-    c = wp.vec3i(i, j, k)
-    v = wp.float64(0.0)
-    if op.cell_flag[i, j, k] == AIR and not decoupled(op, c):
-        v = r[i, j, k] - op_apply(z, op, c)
-    out[i, j, k] = v
-
-
-@wp.kernel
-def restrict(
-    fine: wp.array3d(dtype=wp.float64),
-    fine_flag: wp.array3d(dtype=wp.int32),
-    coarse_flag: wp.array3d(dtype=wp.int32),
-    coarse: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """coarse_I = (1/8) sum over fine air cells i of P[i, I] fine_i (P^T / 8 with prolong's weights)."""
-    if state[0] != 0:
-        return
-    I, J, K = wp.tid()
-    s = wp.float64(0.0)
-    if coarse_flag[I, J, K] == AIR:
-        ncx = coarse.shape[0]
-        ncy = coarse.shape[1]
-        ncz = coarse.shape[2]
-        for a in range(4):
-            i = 2 * I - 1 + a
-            if i < 0 or i >= fine.shape[0]:
-                continue
-            wx = weight_1d(i, I, ncx)
-            for b in range(4):
-                j = 2 * J - 1 + b
-                if j < 0 or j >= fine.shape[1]:
-                    continue
-                wxy = wx * weight_1d(j, J, ncy)
-                for c in range(4):
-                    k = 2 * K - 1 + c
-                    if k < 0 or k >= fine.shape[2]:
-                        continue
-                    if fine_flag[i, j, k] == AIR:
-                        s += wxy * weight_1d(k, K, ncz) * fine[i, j, k]
-    coarse[I, J, K] = wp.float64(0.125) * s
-
-
-@wp.kernel
-def prolong_add(
-    coarse: wp.array3d(dtype=wp.float64),
-    fine_flag: wp.array3d(dtype=wp.int32),
-    fine: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """fine_i += sum_I P[i, I] coarse_I on fine air cells (coarse non-air cells hold 0)."""
-    if state[0] != 0:
-        return
-    i, j, k = wp.tid()
-    if fine_flag[i, j, k] != AIR:
-        return
-    # Per axis the parent i // 2 and its neighbour on the fine cell's side; a neighbour outside the grid is
-    # skipped, and weight_1d then gives the parent the whole weight (the same rule restrict uses).
+@wp.func
+def prolonged(coarse: wp.array3d(dtype=wp.float64), i: int, j: int, k: int) -> wp.float64:
+    """(P e)_i: per axis the parent i // 2 and its neighbour on the fine cell's side; a neighbour outside the
+    grid is skipped, and weight_1d then gives the parent the whole weight (the rule restriction uses)."""
     s = wp.float64(0.0)
     nx = coarse.shape[0]
     ny = coarse.shape[1]
@@ -205,7 +89,246 @@ def prolong_add(
                 if K < 0 or K >= nz:
                     continue
                 s += wxy * weight_1d(k, K, nz) * coarse[I, J, K]
-    fine[i, j, k] = fine[i, j, k] + s
+    return s
+
+
+@wp.kernel
+def coarsen_flags(fine_flag: wp.array3d(dtype=wp.int32), coarse_flag: wp.array3d(dtype=wp.int32)):
+    """Coarse cell is air when any child is air (else solid: not an unknown at that level)."""
+    I, J, K = wp.tid()
+    out = SOLID
+    for a in range(2):
+        for b in range(2):
+            for c in range(2):
+                if is_air(fine_flag, wp.vec3i(2 * I + a, 2 * J + b, 2 * K + c)):
+                    out = AIR
+    coarse_flag[I, J, K] = out
+
+
+@wp.kernel
+def level_diagonal(op: SevenPointOperator, diag: wp.array3d(dtype=wp.float64)):
+    """The diagonal of A on this level, 0 for a cell that is not an unknown: not air, or an air cell whose row
+    of A is zero (no air neighbour, no open face, c0 = 0). The V-cycle leaves such a cell out (z = 0,
+    residual 0); smoothing it with a stand-in diagonal while the residual used the zero row made M
+    unsymmetric (measured |<M a, b> - <a, M b>| ~ 1e-4 relative on random solids)."""
+    i, j, k = wp.tid()
+    c = wp.vec3i(i, j, k)
+    d = wp.float64(0.0)
+    if op.cell_flag[i, j, k] == AIR:
+        n = 0
+        for axis in range(3):
+            for side in range(2):
+                if is_air(op.cell_flag, shifted(c, axis, 2 * side - 1)):
+                    n += 1
+        if op.dirichlet != 0:
+            n += op.open_count[i, j, k]
+        d = op.c0 + op.c1 * wp.float64(n)
+    diag[i, j, k] = d
+
+
+@wp.func
+def neighbour_sum(z: wp.array3d(dtype=wp.float64), i: int, j: int, k: int) -> wp.float64:
+    """Sum of z over the six neighbours inside the grid. z is 0 on every cell that is not an unknown (each
+    half sweep writes it so), so this is the sum over the neighbours that are air."""
+    s = wp.float64(0.0)
+    if i > 0:
+        s += z[i - 1, j, k]
+    if i + 1 < z.shape[0]:
+        s += z[i + 1, j, k]
+    if j > 0:
+        s += z[i, j - 1, k]
+    if j + 1 < z.shape[1]:
+        s += z[i, j + 1, k]
+    if k > 0:
+        s += z[i, j, k - 1]
+    if k + 1 < z.shape[2]:
+        s += z[i, j, k + 1]
+    return s
+
+
+@wp.kernel
+def smooth(
+    color: int,
+    first: int,
+    r: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    z: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """One Gauss-Seidel half sweep over the cells with (i + j + k) % 2 == color: z_i = (r_i + c1 sum_nb z_nb)
+    / d_i (the row of A solved for z_i). ``first``: start from z = 0, so the cells of this color get r / d
+    and all others 0 (the initial zeroing folded into the first half sweep)."""
+    if state[0] != 0:
+        return
+    i, j, k = wp.tid()
+    d = diag[i, j, k]
+    mine = (i + j + k) % 2 == color
+    if first != 0:
+        v = wp.float64(0.0)
+        if mine and d > wp.float64(0.0):
+            v = r[i, j, k] / d
+        z[i, j, k] = v
+        return
+    if mine and d > wp.float64(0.0):
+        z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, i, j, k)) / d
+
+
+@wp.kernel
+def smooth_prolonged(
+    color: int,
+    coarse: wp.array3d(dtype=wp.float64),
+    r: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    z: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """z += P e, then a half sweep of ``color``, in one pass: the half sweep reads only the other color's
+    cells, and the next half sweep overwrites those from this color's new values without reading their own,
+    so adding P e to the neighbours on the fly gives the same z as the correction followed by the sweep."""
+    if state[0] != 0:
+        return
+    i, j, k = wp.tid()
+    d = diag[i, j, k]
+    if (i + j + k) % 2 != color or d <= wp.float64(0.0):
+        return
+    s = wp.float64(0.0)
+    for axis in range(3):
+        for side in range(2):
+            nb = shifted(wp.vec3i(i, j, k), axis, 2 * side - 1)
+            if nb[axis] >= 0 and nb[axis] < z.shape[axis]:
+                if diag[nb[0], nb[1], nb[2]] > wp.float64(0.0):
+                    s += z[nb[0], nb[1], nb[2]] + prolonged(coarse, nb[0], nb[1], nb[2])
+    z[i, j, k] = (r[i, j, k] + c1 * s) / d
+
+
+@wp.kernel
+def smooth_dot(
+    color: int,
+    r: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    z: wp.array3d(dtype=wp.float64),
+    slot: int,
+    set_direction: int,
+    p: wp.array3d(dtype=wp.float64),
+    scalars: wp.array(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """The last half sweep of the V-cycle on level 0 with the PCG's r.z (block sums into scalars[slot]) and,
+    at the start of a solve, p = z: the other color's z is final already, this color's is computed here
+    (color -1: none, z is final). Launched over the cells padded to whole blocks of BLOCK threads."""
+    if state[0] != 0:
+        return
+    nx = z.shape[0]
+    ny = z.shape[1]
+    nz = z.shape[2]
+    c = padded_cell(wp.tid(), nx, ny, nz)
+    rz = wp.float64(0.0)
+    if c[0] >= 0:
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        zi = z[i, j, k]
+        d = diag[i, j, k]
+        if (i + j + k) % 2 == color and d > wp.float64(0.0):
+            zi = (r[i, j, k] + c1 * neighbour_sum(z, i, j, k)) / d
+            z[i, j, k] = zi
+        rz = r[i, j, k] * zi
+        if set_direction != 0:
+            p[i, j, k] = zi
+    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(slot,))
+
+
+@wp.func
+def level_residual(
+    r: wp.array3d(dtype=wp.float64),
+    z: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    i: int,
+    j: int,
+    k: int,
+) -> wp.float64:
+    """(r - A z)_i on an unknown, 0 elsewhere: A z = d z_i - c1 sum_nb z_nb (z = 0 off the unknowns)."""
+    d = diag[i, j, k]
+    if d <= wp.float64(0.0):
+        return wp.float64(0.0)
+    return r[i, j, k] - d * z[i, j, k] + c1 * neighbour_sum(z, i, j, k)
+
+
+@wp.kernel
+def restrict_residual(
+    color: int,
+    r: wp.array3d(dtype=wp.float64),
+    z: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    coarse_diag: wp.array3d(dtype=wp.float64),
+    coarse: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """coarse_I = (1/8) sum_i P[i, I] (r - A z)_i (R = P^T / 8 with prolongation's weights), the residual
+    computed on the fly. After a half sweep of the other color the residual of those cells is zero (their
+    rows were just solved), so only the cells of ``color`` are evaluated."""
+    if state[0] != 0:
+        return
+    I, J, K = wp.tid()
+    s = wp.float64(0.0)
+    if coarse_diag[I, J, K] > wp.float64(0.0):
+        nx = z.shape[0]
+        ny = z.shape[1]
+        nz = z.shape[2]
+        wx = taps(I, nx, coarse.shape[0])
+        wy = taps(J, ny, coarse.shape[1])
+        wz = taps(K, nz, coarse.shape[2])
+        for a in range(4):
+            i = 2 * I - 1 + a
+            if i < 0 or i >= nx:
+                continue
+            for b in range(4):
+                j = 2 * J - 1 + b
+                if j < 0 or j >= ny:
+                    continue
+                wxy = wx[a] * wy[b]
+                for c in range(4):
+                    k = 2 * K - 1 + c
+                    if k < 0 or k >= nz or (i + j + k) % 2 != color:
+                        continue
+                    s += wxy * wz[c] * level_residual(r, z, diag, c1, i, j, k)
+    coarse[I, J, K] = wp.float64(0.125) * s
+
+
+@wp.kernel
+def coarsest_solve(
+    sweeps: int,
+    r: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    c1: wp.float64,
+    z: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """One thread: from z = 0, ``sweeps`` lexicographic Gauss-Seidel sweeps forward and as many backward
+    (symmetric Gauss-Seidel, an adjoint pair) over the coarsest level."""
+    if state[0] != 0:
+        return
+    nx = z.shape[0]
+    ny = z.shape[1]
+    nz = z.shape[2]
+    for t in range(nx * ny * nz):
+        c = unravel(t, ny, nz)
+        z[c[0], c[1], c[2]] = wp.float64(0.0)
+    for s in range(2 * sweeps):
+        for n in range(nx * ny * nz):
+            t = n
+            if s >= sweeps:
+                t = nx * ny * nz - 1 - n
+            c = unravel(t, ny, nz)
+            d = diag[c[0], c[1], c[2]]
+            if d > wp.float64(0.0):
+                sum_nb = neighbour_sum(z, c[0], c[1], c[2])
+                z[c[0], c[1], c[2]] = (r[c[0], c[1], c[2]] + c1 * sum_nb) / d
 
 
 def coarse_shape(shape: tuple[int, int, int]) -> tuple[int, int, int]:
@@ -233,7 +356,7 @@ def coarsen_any(mask: np.ndarray) -> np.ndarray:
 
 
 class Multigrid:
-    """Level arrays and the launches of one V-cycle z = M^-1 r on the air cells of level 0."""
+    """Level arrays and the launches of one V-cycle z = M^-1 r on the unknowns of level 0."""
 
     def __init__(
         self,
@@ -258,88 +381,87 @@ class Multigrid:
         self.open = [None]
         self.r = [None]
         self.z = [None]
-        self.res = [wp.zeros(shapes[0], dtype=wp.float64, device=dev)]
+        self.diag = [wp.zeros(shapes[0], dtype=wp.float64, device=dev)]
         for shape in shapes[1:]:
             sides = [coarsen_any(s) for s in sides]
             self.flag.append(wp.zeros(shape, dtype=wp.int32, device=dev))
             self.open.append(wp.array(np.sum(sides, axis=0).astype(np.int32), dtype=wp.int32, device=dev))
             self.r.append(wp.zeros(shape, dtype=wp.float64, device=dev))
             self.z.append(wp.zeros(shape, dtype=wp.float64, device=dev))
-            self.res.append(wp.zeros(shape, dtype=wp.float64, device=dev))
-        # One operator per level, built once; its arrays and coefficients are set per solve / V-cycle.
-        self.ops = [SevenPointOperator() for _ in shapes]
-        # The coarsest level is smoothed, not solved: a forward/backward pair of as many sweeps as it has
-        # cells along its longest axis (enough to carry information across it; an exact solve would fail on
-        # the singular all-Neumann operator of a closed box).
+            self.diag.append(wp.zeros(shape, dtype=wp.float64, device=dev))
+        self.ops = [SevenPointOperator() for _ in shapes]  # built once, coefficients set per solve
+        self.c1 = [0.0 for _ in shapes]
+        # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with as many sweeps each way as
+        # it has cells along its longest axis (enough to carry information across it), in one one-thread
+        # launch. An exact solve would fail on the singular all-Neumann operator of a closed box.
         self.coarse_sweeps = max(2, max(shapes[-1]))
+        self.cells0 = int(np.prod(shapes[0]))
 
     @property
     def levels(self) -> int:
         return len(self.shapes)
 
-    def _sweep(self, level: int, color: int, first: int, op: SevenPointOperator) -> None:
-        self.launcher.launch(
-            self.phase,
-            rb_sweep,
-            self.shapes[level],
-            [color, first, self.r[level], op, self.z[level], self.state],
-        )
-
-    def prepare(self, cell_flag: wp.array, open_count: wp.array) -> None:
-        """Once per solve, before the CG loop: coarse air cells from the current (liquid-dependent) flags."""
+    def prepare(
+        self, cell_flag: wp.array, open_count: wp.array, c0: float, c1: float, dirichlet: bool
+    ) -> None:
+        """Once per solve, before the CG loop: coarse air cells from the current (liquid-dependent) flags, and
+        each level's diagonal (0 off its unknowns) for the operator c0, c1 / 4^l."""
+        L = self.launcher
         self.flag[0], self.open[0] = cell_flag, open_count
-        for lv in range(1, self.levels):
-            self.launcher.launch(
-                self.phase, coarsen_flags, self.shapes[lv], [self.flag[lv - 1], self.flag[lv]]
-            )
+        for lv in range(self.levels):
+            if lv > 0:
+                L.launch(self.phase, coarsen_flags, self.shapes[lv], [self.flag[lv - 1], self.flag[lv]])
+            self.c1[lv] = c1 / 4.0**lv
+            op = set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, self.c1[lv], dirichlet)
+            L.launch(self.phase, level_diagonal, self.shapes[lv], [op, self.diag[lv]])
 
     def apply(
         self,
         r: wp.array,
         z: wp.array,
-        cell_flag: wp.array,
-        open_count: wp.array,
-        c0: float,
-        c1: float,
-        dirichlet: bool,
         state: wp.array,
+        scalars: wp.array,
+        slot: int,
+        set_direction: int,
+        p: wp.array,
     ) -> None:
-        """z = V-cycle(r) after ``prepare``; every kernel idles once state[0] (the PCG's DONE) is set."""
+        """z = V-cycle(r) after ``prepare``, then scalars[slot] += r.z (and p = z with ``set_direction``), as
+        the PCG needs them; every kernel idles once state[0] (the PCG's DONE) is set."""
         L = self.launcher
-        self.state = state
+        ph = self.phase
         self.r[0], self.z[0] = r, z
-        self.flag[0], self.open[0] = cell_flag, open_count
-        ops = [
-            set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, c1 / 4.0**lv, dirichlet)
-            for lv in range(self.levels)
-        ]
-        for lv in range(self.levels - 1):  # down: pre-smooth red then black, restrict the residual
-            for s in range(self.sweeps):
-                self._sweep(lv, 0, int(s == 0), ops[lv])
-                self._sweep(lv, 1, 0, ops[lv])
-            L.launch(
-                self.phase,
-                residual,
-                self.shapes[lv],
-                [self.r[lv], self.z[lv], ops[lv], self.res[lv], state],
-            )
-            L.launch(
-                self.phase,
-                restrict,
-                self.shapes[lv + 1],
-                [self.res[lv], self.flag[lv], self.flag[lv + 1], self.r[lv + 1], state],
-            )
         last = self.levels - 1
-        for s in range(self.coarse_sweeps):
-            self._sweep(last, 0, int(s == 0), ops[last])
-            self._sweep(last, 1, 0, ops[last])
-        for _ in range(self.coarse_sweeps):
-            self._sweep(last, 1, 0, ops[last])
-            self._sweep(last, 0, 0, ops[last])
-        for lv in range(self.levels - 2, -1, -1):  # up: correct, post-smooth black then red (the adjoint)
+        zr, d, c1 = self.z, self.diag, self.c1
+        for lv in range(last):  # down: pre-smooth red then black, restrict the residual (red cells only)
+            for s in range(self.sweeps):
+                L.launch(
+                    ph, smooth, self.shapes[lv], [0, int(s == 0), self.r[lv], d[lv], c1[lv], zr[lv], state]
+                )
+                L.launch(ph, smooth, self.shapes[lv], [1, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
             L.launch(
-                self.phase, prolong_add, self.shapes[lv], [self.z[lv + 1], self.flag[lv], self.z[lv], state]
+                ph,
+                restrict_residual,
+                self.shapes[lv + 1],
+                [0, self.r[lv], zr[lv], d[lv], c1[lv], d[lv + 1], self.r[lv + 1], state],
             )
-            for _ in range(self.sweeps):
-                self._sweep(lv, 1, 0, ops[lv])
-                self._sweep(lv, 0, 0, ops[lv])
+        L.launch(
+            ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], d[last], c1[last], zr[last], state]
+        )
+        for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
+            for s in range(self.sweeps):
+                if s == 0:
+                    inputs = [1, zr[lv + 1], self.r[lv], d[lv], c1[lv], zr[lv], state]
+                    L.launch(ph, smooth_prolonged, self.shapes[lv], inputs)
+                else:
+                    L.launch(ph, smooth, self.shapes[lv], [1, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
+                if lv > 0 or s < self.sweeps - 1:
+                    L.launch(ph, smooth, self.shapes[lv], [0, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
+        padded = (self.cells0 + BLOCK - 1) // BLOCK * BLOCK
+        color = 0 if last > 0 else -1  # a single level: the coarsest solve was the whole V-cycle
+        L.launch(
+            ph,
+            smooth_dot,
+            padded,
+            [color, r, d[0], c1[0], z, slot, set_direction, p, scalars, state],
+            block_dim=BLOCK,
+        )

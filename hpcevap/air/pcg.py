@@ -32,6 +32,7 @@ RR = 3
 BB = 4
 RESIDUAL = 5
 TOL2 = 6
+BETA = 7
 # slots of PCG.state (int32)
 DONE = 0
 ITERATIONS = 1
@@ -132,7 +133,7 @@ def pcg_start(
     scalars: wp.array(dtype=wp.float64),
 ):
     """r = b - A x; rr, bb summed per block; with ``jacobi`` also z = D^-1 r, p = z and rz (otherwise the
-    preconditioner and pcg_precond_dot follow). Non-air cells are not unknowns."""
+    preconditioner follows: it adds rz and sets p). Non-air cells are not unknowns."""
     c = padded_cell(wp.tid(), x.shape[0], x.shape[1], x.shape[2])
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
@@ -165,7 +166,8 @@ def pcg_check(
     max_iterations: int,
     count_iteration: int,
 ):
-    """Converged when ||r|| <= tol ||b|| (or b = 0, or the iteration budget is spent)."""
+    """Converged when ||r|| <= tol ||b|| (or b = 0, or the iteration budget is spent). Then beta for
+    pcg_direction, and the sums of the next iteration are cleared."""
     if state[DONE] != 0:
         return
     if count_iteration != 0:
@@ -175,7 +177,7 @@ def pcg_check(
         if scalars[RZ] != wp.float64(0.0):
             beta = rz_new / scalars[RZ]
         scalars[RZ] = rz_new
-        scalars[PAP] = beta  # the slot is free until the next iteration: hand beta to pcg_direction
+        scalars[BETA] = beta
     bb = scalars[BB]
     rr = scalars[RR]
     if bb > wp.float64(0.0):
@@ -185,6 +187,9 @@ def pcg_check(
     if rr <= scalars[TOL2] * bb or state[ITERATIONS] >= max_iterations:
         state[DONE] = 1
     not_done[0] = 1 - state[DONE]
+    scalars[PAP] = wp.float64(0.0)
+    scalars[RZ_NEW] = wp.float64(0.0)
+    scalars[RR] = wp.float64(0.0)
 
 
 @wp.kernel
@@ -195,7 +200,7 @@ def pcg_matvec(
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """q = A p and pAp; the scalars for this iteration are zeroed by pcg_zero just before."""
+    """q = A p and pAp (the sum was cleared by the pcg_check before)."""
     if state[DONE] != 0:
         return
     c = padded_cell(wp.tid(), p.shape[0], p.shape[1], p.shape[2])
@@ -207,15 +212,6 @@ def pcg_matvec(
         q[c[0], c[1], c[2]] = qi
         pq = p[c[0], c[1], c[2]] * qi
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(pq)), offset=(PAP,))
-
-
-@wp.kernel
-def pcg_zero(scalars: wp.array(dtype=wp.float64), state: wp.array(dtype=wp.int32)):
-    if state[DONE] != 0:
-        return
-    scalars[PAP] = wp.float64(0.0)
-    scalars[RZ_NEW] = wp.float64(0.0)
-    scalars[RR] = wp.float64(0.0)
 
 
 @wp.kernel
@@ -255,40 +251,17 @@ def pcg_update(
 
 
 @wp.kernel
-def pcg_precond_dot(
-    r: wp.array3d(dtype=wp.float64),
-    z: wp.array3d(dtype=wp.float64),
-    slot: int,
-    set_direction: int,
-    p: wp.array3d(dtype=wp.float64),
-    scalars: wp.array(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """After a preconditioner z = M^-1 r: scalars[slot] += r.z (block sums); at the start also p = z."""
-    if state[DONE] != 0:
-        return
-    c = padded_cell(wp.tid(), r.shape[0], r.shape[1], r.shape[2])
-    rz = wp.float64(0.0)
-    if c[0] >= 0:
-        zi = z[c[0], c[1], c[2]]
-        rz = r[c[0], c[1], c[2]] * zi
-        if set_direction != 0:
-            p[c[0], c[1], c[2]] = zi
-    wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(slot,))
-
-
-@wp.kernel
 def pcg_direction(
     z: wp.array3d(dtype=wp.float64),
     p: wp.array3d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """p = z + beta p (beta left in the PAP slot by pcg_check)."""
+    """p = z + beta p (beta from pcg_check)."""
     if state[DONE] != 0:
         return
     i, j, k = wp.tid()
-    p[i, j, k] = z[i, j, k] + scalars[PAP] * p[i, j, k]
+    p[i, j, k] = z[i, j, k] + scalars[BETA] * p[i, j, k]
 
 
 class PCG:
@@ -303,9 +276,10 @@ class PCG:
         preconditioner: Any = None,
     ) -> None:
         """``preconditioner``: None for Jacobi (fused into the CG kernels), or an object whose
-        ``prepare(cell_flag, open_count)`` runs once per solve and whose
-        ``apply(r, z, cell_flag, open_count, c0, c1, dirichlet, state)`` launches z = M^-1 r for a symmetric
-        positive definite M, idling once ``state[0]`` is set (``multigrid.Multigrid``)."""
+        ``prepare(cell_flag, open_count, c0, c1, dirichlet)`` runs once per solve and whose
+        ``apply(r, z, state, scalars, slot, set_direction, p)`` launches z = M^-1 r for a symmetric positive
+        definite M and adds r.z into scalars[slot] (and sets p = z with ``set_direction``), idling once
+        ``state[0]`` is set (``multigrid.Multigrid``)."""
         self.launcher = launcher
         self.preconditioner = preconditioner
         self.phase = phase
@@ -343,21 +317,13 @@ class PCG:
         jacobi = int(mg is None)
 
         def precondition(slot: int, start: int) -> None:
-            """z = M^-1 r, then r.z into scalars[slot] (and p = z at the start)."""
-            if mg is None:
-                return
-            mg.apply(self.r, self.z, cell_flag, open_count, c0, c1, dirichlet, self.state)
-            L.launch(
-                self.phase,
-                pcg_precond_dot,
-                self.padded,
-                [self.r, self.z, slot, start, self.p, self.scalars, self.state],
-                block_dim=BLOCK,
-            )
+            """z = M^-1 r and r.z into scalars[slot] (and p = z at the start)."""
+            if mg is not None:
+                mg.apply(self.r, self.z, self.state, self.scalars, slot, start, self.p)
 
         L.launch(self.phase, pcg_reset, 1, [self.scalars, self.state, wp.float64(tol)])
         if mg is not None:
-            mg.prepare(cell_flag, open_count)
+            mg.prepare(cell_flag, open_count, c0, c1, dirichlet)
         L.launch(
             self.phase,
             pcg_start,
@@ -369,7 +335,6 @@ class PCG:
         precondition(RZ, 1)
 
         def iteration() -> None:
-            L.launch(self.phase, pcg_zero, 1, [self.scalars, self.state])
             L.launch(
                 self.phase,
                 pcg_matvec,

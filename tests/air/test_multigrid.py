@@ -34,6 +34,33 @@ def _face_types(shape: tuple[int, int, int], open_x_max: bool) -> list[np.ndarra
     return types
 
 
+@wp.kernel
+def _prolong(
+    coarse: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    out: wp.array3d(dtype=wp.float64),
+):
+    i, j, k = wp.tid()
+    v = wp.float64(0.0)
+    if diag[i, j, k] > wp.float64(0.0):
+        v = mg.prolonged(coarse, i, j, k)
+    out[i, j, k] = v
+
+
+def _restrict(f: np.ndarray, fine_diag: wp.array, coarse_diag: wp.array) -> np.ndarray:
+    """R f through restrict_residual with z = 0 (residual = f on the unknowns), both colors summed."""
+    state = wp.zeros(2, dtype=wp.int32, device=DEV)
+    fa = wp.array(f, dtype=wp.float64, device=DEV)
+    z = wp.zeros(f.shape, dtype=wp.float64, device=DEV)
+    out = np.zeros(coarse_diag.shape)
+    for color in (0, 1):
+        rc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
+        inputs = [color, fa, z, fine_diag, 1.0, coarse_diag, rc, state]
+        wp.launch(mg.restrict_residual, coarse_diag.shape, inputs, device=DEV)
+        out += rc.numpy()
+    return out
+
+
 def test_restriction_is_the_transpose_of_prolongation() -> None:
     shape = (9, 6, 5)  # odd sizes: the last coarse cell has a single child along x and z
     fine_flag = wp.array(_flags(shape, 0.3), dtype=wp.int32, device=DEV)
@@ -42,31 +69,52 @@ def test_restriction_is_the_transpose_of_prolongation() -> None:
     wp.launch(mg.coarsen_flags, cshape, [fine_flag, coarse_flag], device=DEV)
     cair = coarse_flag.numpy() == 0
     fair = fine_flag.numpy() == 0
+    fine_diag = wp.array(fair.astype(np.float64), dtype=wp.float64, device=DEV)
+    coarse_diag = wp.array(cair.astype(np.float64), dtype=wp.float64, device=DEV)
     c = np.where(cair, RNG.standard_normal(cshape), 0.0)
     f = np.where(fair, RNG.standard_normal(shape), 0.0)
-    state = wp.zeros(2, dtype=wp.int32, device=DEV)
     pc = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    wp.launch(
-        mg.prolong_add, shape, [wp.array(c, dtype=wp.float64, device=DEV), fine_flag, pc, state], device=DEV
-    )
-    rf = wp.zeros(cshape, dtype=wp.float64, device=DEV)
-    fa = wp.array(f, dtype=wp.float64, device=DEV)
-    wp.launch(mg.restrict, cshape, [fa, fine_flag, coarse_flag, rf, state], device=DEV)
+    wp.launch(_prolong, shape, [wp.array(c, dtype=wp.float64, device=DEV), fine_diag, pc], device=DEV)
+    rf = _restrict(f, fine_diag, coarse_diag)
     lhs = float(np.sum(pc.numpy() * f))
-    rhs = 8.0 * float(np.sum(c * rf.numpy()))
+    rhs = 8.0 * float(np.sum(c * rf))
     # <P c, f> = 8 <c, R f> holds exactly in real arithmetic; ~300 float64 products: 1e-13 relative.
     assert abs(lhs - rhs) <= 1e-13 * (abs(lhs) + 1.0)
     # P reproduces constants on fine air cells (the weights of each fine cell sum to 1) ...
     ones = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    wp.launch(
-        mg.prolong_add,
-        shape,
-        [wp.ones(cshape, dtype=wp.float64, device=DEV), fine_flag, ones, state],
-        device=DEV,
-    )
+    wp.launch(_prolong, shape, [wp.ones(cshape, dtype=wp.float64, device=DEV), fine_diag, ones], device=DEV)
     assert np.allclose(ones.numpy()[fair], 1.0, rtol=0, atol=1e-15)
     # ... and nothing reaches non-air fine cells.
     assert np.all(pc.numpy()[~fair] == 0.0)
+
+
+def test_fused_correction_and_sweep_equal_the_two_passes() -> None:
+    # smooth_prolonged: z += P e, then a black half sweep, in one pass; the reference does the two passes.
+    shape = (9, 6, 5)
+    static = _flags(shape, 0.2)
+    grid = mg.Multigrid(KernelLauncher(DEV), "test", _face_types(shape, True), static)
+    flag = wp.array(static, dtype=wp.int32, device=DEV)
+    open_count = np.zeros(shape, dtype=np.int32)
+    open_count[-1] = 1
+    c1 = 1.0 / 0.01**2
+    grid.prepare(flag, wp.array(open_count, dtype=wp.int32, device=DEV), 0.0, c1, True)
+    unknown = grid.diag[0].numpy() > 0.0
+    cshape = grid.shapes[1]
+    e = wp.array(np.where(grid.diag[1].numpy() > 0.0, RNG.standard_normal(cshape), 0.0), dtype=wp.float64,
+                 device=DEV)  # fmt: skip
+    z0 = np.where(unknown, RNG.standard_normal(shape), 0.0)
+    r = wp.array(np.where(unknown, RNG.standard_normal(shape), 0.0), dtype=wp.float64, device=DEV)
+    state = wp.zeros(2, dtype=wp.int32, device=DEV)
+    fused = wp.array(z0, dtype=wp.float64, device=DEV)
+    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], c1, fused, state], device=DEV)
+    pe = wp.zeros(shape, dtype=wp.float64, device=DEV)
+    wp.launch(_prolong, shape, [e, grid.diag[0], pe], device=DEV)
+    ref = wp.array(z0 + pe.numpy(), dtype=wp.float64, device=DEV)
+    wp.launch(mg.smooth, shape, [1, 0, r, grid.diag[0], c1, ref, state], device=DEV)
+    black = (np.indices(shape).sum(axis=0) % 2 == 1) & unknown
+    # The same sums in a different order: round-off only (values ~1, 12 terms).
+    assert np.abs(fused.numpy()[black] - ref.numpy()[black]).max() <= 1e-12
+    assert np.array_equal(fused.numpy()[~black], z0[~black])  # the other cells are not touched
 
 
 def _vcycle(shape, solid_fraction: float, open_x_max: bool):
@@ -80,12 +128,15 @@ def _vcycle(shape, solid_fraction: float, open_x_max: bool):
         open_count[-1] = 1
     open_count = wp.array(open_count, dtype=wp.int32, device=DEV)
     state = wp.zeros(2, dtype=wp.int32, device=DEV)
-    grid.prepare(flag, open_count)
     c1 = 1.0 / 0.01**2
+    grid.prepare(flag, open_count, 0.0, c1, open_x_max)
+    scalars = wp.zeros(8, dtype=wp.float64, device=DEV)
+    p = wp.zeros(shape, dtype=wp.float64, device=DEV)
 
     def apply(r: np.ndarray) -> np.ndarray:
         z = wp.zeros(shape, dtype=wp.float64, device=DEV)
-        grid.apply(wp.array(r, dtype=wp.float64, device=DEV), z, flag, open_count, 0.0, c1, open_x_max, state)
+        grid.apply(wp.array(r, dtype=wp.float64, device=DEV), z, state, scalars, 0, 1, p)
+        assert np.array_equal(p.numpy(), z.numpy())  # p = z at the start of a solve
         return z.numpy().copy()
 
     return grid, static == 0, apply
