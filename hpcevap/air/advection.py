@@ -30,8 +30,8 @@ from typing import Any
 
 import warp as wp
 
-from hpcevap.air import kernels as K
 from hpcevap.air.pcg import BLOCK, padded_cell
+from hpcevap.air.transport import advective_fluxes, apply_limited_flux, boundary_net_inflow, donor_scale
 
 
 @wp.kernel
@@ -130,59 +130,67 @@ class ScalarAdvection:
         """A sub-step state that never idles, for the limiter launches of the diffusion."""
         nx, ny, nz = air.shape
         self.cell_threads = (nx * ny * nz + BLOCK - 1) // BLOCK * BLOCK
+        faces = 2 * (ny * nz + nx * nz + nx * ny)
+        self.boundary_threads = (faces + BLOCK - 1) // BLOCK * BLOCK
 
     def limit_and_apply(self, phase: str, q: wp.array, weight: float, substep: wp.array) -> None:
         """Donor-limit the face fluxes in ``air.flux``, book weight x the boundary inflow, add them to q."""
+        self._limited_stage(phase, q, q, None, weight, substep)
+
+    def _limited_stage(
+        self, phase: str, src: wp.array, out: wp.array, base: Any, weight: float, substep: wp.array
+    ) -> None:
+        """With the fluxes of ``src`` in ``air.flux``: donor scales from src, weight x the limited boundary
+        inflow booked, and out = src + d, or with an array ``base`` (else None) out = (base + src + d) / 2
+        (one launch each)."""
         air = self.air
         L = air.launcher
-        L.launch(phase, K.donor_scale, air.shape, [q, *air.flux, substep, air.donor])
-        for axis in range(3):
-            L.launch(phase, K.limit_flux, air.flux[axis].shape, [axis, air.donor, substep, air.flux[axis]])
+        L.launch(phase, donor_scale, air.shape, [src, *air.flux, substep, air.donor])
         if weight != 0.0:
             nx, ny, nz = air.shape
-            for axis in range(3):
-                L.launch(
-                    phase,
-                    K.boundary_net_inflow,
-                    air.plane_threads[axis],
-                    [axis, nx, ny, nz, weight, air.flux[axis], substep, air.boundary_inflow],
-                    block_dim=BLOCK,
-                )
-        L.launch(phase, K.apply_flux, air.shape, [*air.flux, substep, q])
-
-    def _euler(self, q: wp.array, nozzle: wp.array, ambient: float, weight: float) -> None:
-        air = self.air
-        for axis in range(3):
-            air.launcher.launch(
-                self.PHASE,
-                K.advective_flux,
-                air.flux[axis].shape,
-                [
-                    axis,
-                    air.faces[axis],
-                    air.face_type[axis],
-                    air.cell_flag,
-                    q,
-                    nozzle,
-                    ambient,
-                    1.0 / air.cell_volume,
-                    air.cell_size**2,
-                    self.sub_dt,
-                    self.substep,
-                    air.flux[axis],
-                ],
+            L.launch(
+                phase,
+                boundary_net_inflow,
+                self.boundary_threads,
+                [nx, ny, nz, weight, *air.flux, air.donor, substep, air.boundary_inflow],
+                block_dim=BLOCK,
             )
-        self.limit_and_apply(self.PHASE, q, weight, self.substep)
+        average = base is not None
+        inputs = [*air.flux, air.donor, substep, base if average else src, src, int(average), out]
+        L.launch(phase, apply_limited_flux, air.shape, inputs)
+
+    def _fluxes(self, q: wp.array, nozzle: wp.array, ambient: float) -> None:
+        air = self.air
+        nx, ny, nz = air.shape
+        air.launcher.launch(
+            self.PHASE,
+            advective_fluxes,
+            (nx + 1, ny + 1, nz + 1),
+            [
+                *air.faces,
+                *air.face_type,
+                air.cell_flag,
+                q,
+                nozzle,
+                ambient,
+                1.0 / air.cell_volume,
+                air.cell_size**2,
+                self.sub_dt,
+                self.substep,
+                *air.flux,
+            ],
+        )
 
     def _rk2(self, q: wp.array, nozzle: wp.array, ambient: float, weight: float) -> None:
         """SSP-RK2: two limited forward-Euler stages averaged with the start (second order in time: a single
         Euler step spirals a rotating blob outward by ~(omega dt)^2 / 2 per step); the boundary accumulator
-        gets half of each stage's boundary flux, exactly what the average takes in."""
-        air = self.air
-        air.launcher.launch(self.PHASE, K.copy_scalar, air.shape, [q, self.substep, air.q_start])
-        self._euler(q, nozzle, ambient, weight)
-        self._euler(q, nozzle, ambient, weight)
-        air.launcher.launch(self.PHASE, K.heun_average, air.shape, [air.q_start, self.substep, q])
+        gets half of each stage's boundary flux, exactly what the average takes in. The first stage goes to
+        ``air.q_start`` (q keeps the start); the second is averaged with q in the same launch."""
+        one = self.air.q_start
+        self._fluxes(q, nozzle, ambient)
+        self._limited_stage(self.PHASE, q, one, None, weight, self.substep)
+        self._fluxes(one, nozzle, ambient)
+        self._limited_stage(self.PHASE, one, q, q, weight, self.substep)
 
     def measure_courant(self, phase: str, dt: float, slot: int) -> None:
         """courant[slot] = max of nu over the cells for the current faces (slots 0 and 3 are cleared by the

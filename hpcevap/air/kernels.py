@@ -2,18 +2,7 @@
 
 from hpcevap.air.forces import apply_face_force, cell_center_velocity, cell_forces, vorticity
 from hpcevap.air.grid import mark_liquid, mark_particles_solid, reset_flags
-from hpcevap.air.transport import (
-    advective_flux,
-    apply_flux,
-    boundary_net_inflow,
-    copy_scalar,
-    diffusive_flux,
-    donor_scale,
-    heat_to_temperature,
-    heun_average,
-    limit_flux,
-    temperature_to_heat,
-)
+from hpcevap.air.transport import diffusive_flux, heat_to_temperature, temperature_to_heat
 from hpcevap.air.velocity import (
     advect_velocity,
     divergence_times_dt,
@@ -24,20 +13,13 @@ from hpcevap.air.velocity import (
 
 __all__ = [
     "advect_velocity",
-    "advective_flux",
     "apply_face_force",
-    "apply_flux",
-    "boundary_net_inflow",
     "cell_center_velocity",
     "cell_forces",
-    "copy_scalar",
     "diffusive_flux",
     "divergence_times_dt",
-    "donor_scale",
     "enforce_velocity_bc",
     "heat_to_temperature",
-    "heun_average",
-    "limit_flux",
     "mark_liquid",
     "mark_particles_solid",
     "pressure_rhs",

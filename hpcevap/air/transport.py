@@ -11,6 +11,10 @@ extrema, and SSP-RK2 (Heun; Shu & Osher 1988) in time. Positivity is then made e
 than the cell holds (the scale is applied to the face flux itself, so conservation is untouched, and mass
 is never added). These kernels move one sub-step; ``advection.py`` chooses how many a step needs (the
 scheme is explicit: stable, bounded and limiter-free only while a sub-step moves under a cell's worth).
+
+Launches: one stage is three (the fluxes of all three axes, the donor scales, and the limited update that
+applies each face's scaled flux on the fly and, in the second stage, the SSP-RK2 average), plus one for the
+boundary inflow of the booked scalar.
 """
 
 from __future__ import annotations
@@ -59,37 +63,28 @@ def muscl_face_value(
     return cd + wp.float64(0.5) * monotonized_central(cd - cb, co - cd)
 
 
-@wp.kernel
-def advective_flux(
+@wp.func
+def advective_face_flux(
     axis: int,
-    face_vel: wp.array3d(dtype=float),
-    face_type: wp.array3d(dtype=wp.int32),
+    f: wp.vec3i,
+    u: wp.float64,
+    t: int,
     cell_flag: wp.array3d(dtype=wp.int32),
     q: wp.array3d(dtype=wp.float64),
     nozzle_density: wp.array(dtype=wp.float64),
     ambient_density: wp.float64,
     inv_volume: wp.float64,
-    area: wp.float64,
-    sub_dt: wp.array(dtype=wp.float64),
-    substep: wp.array(dtype=wp.int32),
-    flux: wp.array3d(dtype=wp.float64),
-):
-    """flux = u A dt c_face, c = q / V, dt = sub_dt[0] (planned on device). Interior faces need two air cells;
-    an open face carries the inner cell's value out (zero gradient) and ambient air in; a nozzle face
-    carries its prescribed density in."""
-    if idle(substep):
-        return
-    area_dt = area * sub_dt[0]
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+    area_dt: wp.float64,
+) -> wp.float64:
+    """u A dt c_face through face f along axis (face type t). Interior faces need two air cells; an open
+    face carries the inner cell's value out (zero gradient) and ambient air in; a nozzle face carries its
+    prescribed density in."""
     m = f[axis]
     n = cell_flag.shape[axis]
-    u = wp.float64(face_vel[i, j, k])
     lo = shifted(f, axis, -1)
     hi = f
     out = wp.float64(0.0)
     c = wp.float64(0.0)
-    t = face_type[i, j, k]
     if m > 0 and m < n:
         if t == FACE_INTERIOR and is_air(cell_flag, lo) and is_air(cell_flag, hi):
             if u > wp.float64(0.0):
@@ -111,7 +106,55 @@ def advective_flux(
                 else:
                     c = nozzle_density[t - FACE_NOZZLE]
             out = u * area_dt * c
-    flux[i, j, k] = out
+    return out
+
+
+@wp.kernel
+def advective_fluxes(
+    face_u: wp.array3d(dtype=float),
+    face_v: wp.array3d(dtype=float),
+    face_w: wp.array3d(dtype=float),
+    type_u: wp.array3d(dtype=wp.int32),
+    type_v: wp.array3d(dtype=wp.int32),
+    type_w: wp.array3d(dtype=wp.int32),
+    cell_flag: wp.array3d(dtype=wp.int32),
+    q: wp.array3d(dtype=wp.float64),
+    nozzle_density: wp.array(dtype=wp.float64),
+    ambient_density: wp.float64,
+    inv_volume: wp.float64,
+    area: wp.float64,
+    sub_dt: wp.array(dtype=wp.float64),
+    substep: wp.array(dtype=wp.int32),
+    flux_u: wp.array3d(dtype=wp.float64),
+    flux_v: wp.array3d(dtype=wp.float64),
+    flux_w: wp.array3d(dtype=wp.float64),
+):
+    """flux = u A dt c_face on the faces of all three axes (dt = sub_dt[0], planned on device), launched over
+    (nx + 1, ny + 1, nz + 1): thread (i, j, k) does the x, y and z faces with that index that exist."""
+    if idle(substep):
+        return
+    area_dt = area * sub_dt[0]
+    ambient = ambient_density
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    nx = cell_flag.shape[0]
+    ny = cell_flag.shape[1]
+    nz = cell_flag.shape[2]
+    if j < ny and k < nz:
+        u = wp.float64(face_u[i, j, k])
+        t = type_u[i, j, k]
+        a = advective_face_flux(0, f, u, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
+        flux_u[i, j, k] = a
+    if i < nx and k < nz:
+        v = wp.float64(face_v[i, j, k])
+        t = type_v[i, j, k]
+        b = advective_face_flux(1, f, v, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
+        flux_v[i, j, k] = b
+    if i < nx and j < ny:
+        w = wp.float64(face_w[i, j, k])
+        t = type_w[i, j, k]
+        c = advective_face_flux(2, f, w, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
+        flux_w[i, j, k] = c
 
 
 @wp.kernel
@@ -164,105 +207,98 @@ def donor_scale(
     scale[i, j, k] = s
 
 
-@wp.kernel
-def limit_flux(
-    axis: int,
-    scale: wp.array3d(dtype=wp.float64),
-    substep: wp.array(dtype=wp.int32),
-    flux: wp.array3d(dtype=wp.float64),
-):
-    """Scale each face flux by its donor cell's factor (faces on the domain edge: the inner cell's, when it
-    is the donor; inflow from outside is never limited)."""
-    if idle(substep):
-        return
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+@wp.func
+def limited(
+    flux: wp.array3d(dtype=wp.float64), scale: wp.array3d(dtype=wp.float64), axis: int, f: wp.vec3i
+) -> wp.float64:
+    """The face flux scaled by its donor cell's factor (faces on the domain edge: the inner cell's, when it
+    is the donor; inflow from outside is never limited). Both cells of a face evaluate this same expression,
+    so they see the same number with opposite signs."""
     m = f[axis]
     n = scale.shape[axis]
-    F = flux[i, j, k]
+    F = flux[f[0], f[1], f[2]]
     if F > wp.float64(0.0) and m > 0:
         lo = shifted(f, axis, -1)
         F = F * scale[lo[0], lo[1], lo[2]]
     elif F < wp.float64(0.0) and m < n:
-        F = F * scale[i, j, k]
-    flux[i, j, k] = F
+        F = F * scale[f[0], f[1], f[2]]
+    return F
 
 
 @wp.kernel
-def apply_flux(
+def apply_limited_flux(
     flux_u: wp.array3d(dtype=wp.float64),
     flux_v: wp.array3d(dtype=wp.float64),
     flux_w: wp.array3d(dtype=wp.float64),
+    scale: wp.array3d(dtype=wp.float64),
     substep: wp.array(dtype=wp.int32),
-    q: wp.array3d(dtype=wp.float64),
+    base: wp.array3d(dtype=wp.float64),
+    stage: wp.array3d(dtype=wp.float64),
+    average: int,
+    out: wp.array3d(dtype=wp.float64),
 ):
-    """q += in through the low faces - out through the high faces (each face's value used by both cells)."""
+    """d = limited flux in through the low faces - out through the high faces; out = stage + d, or with
+    ``average`` out = (base + stage + d) / 2, the second stage of SSP-RK2 (Shu & Osher 1988): a convex
+    combination, so positivity and the bounds of both stages carry over and the total stays exact. Each
+    thread reads only its own cell of base and stage, so out may be either of them."""
     if idle(substep):
         return
     i, j, k = wp.tid()
-    d = (flux_u[i, j, k] - flux_u[i + 1, j, k]) + (flux_v[i, j, k] - flux_v[i, j + 1, k])
-    d += flux_w[i, j, k] - flux_w[i, j, k + 1]
-    q[i, j, k] = q[i, j, k] + d
+    c = wp.vec3i(i, j, k)
+    d = limited(flux_u, scale, 0, c) - limited(flux_u, scale, 0, shifted(c, 0, 1))
+    d += limited(flux_v, scale, 1, c) - limited(flux_v, scale, 1, shifted(c, 1, 1))
+    d += limited(flux_w, scale, 2, c) - limited(flux_w, scale, 2, shifted(c, 2, 1))
+    v = stage[i, j, k] + d
+    if average != 0:
+        v = wp.float64(0.5) * (base[i, j, k] + v)
+    out[i, j, k] = v
 
 
 @wp.kernel
 def boundary_net_inflow(
-    axis: int,
     nx: int,
     ny: int,
     nz: int,
     weight: wp.float64,
-    flux: wp.array3d(dtype=wp.float64),
+    flux_u: wp.array3d(dtype=wp.float64),
+    flux_v: wp.array3d(dtype=wp.float64),
+    flux_w: wp.array3d(dtype=wp.float64),
+    scale: wp.array3d(dtype=wp.float64),
     substep: wp.array(dtype=wp.int32),
     total: wp.array(dtype=wp.float64),
 ):
-    """total += weight * (flux into the domain) summed over the two boundary planes of this axis, one block
-    sum per 256 faces; launched over 2 n1 n2 threads (the faces of both planes) padded to the block."""
+    """total += weight * (limited flux into the domain) summed over the six boundary planes, one block sum per
+    256 faces; launched over 2 (ny nz + nx nz + nx ny) threads (every boundary face) padded to the block."""
     if idle(substep):
         return  # the same for every thread of the block, so no thread misses the block sum below
     t = wp.tid()
     shape = wp.vec3i(nx, ny, nz)
-    a1 = (axis + 1) % 3
-    a2 = (axis + 2) % 3
-    n1 = shape[a1]
-    n2 = shape[a2]
     v = wp.float64(0.0)
-    if t < 2 * n1 * n2:
-        side = t // (n1 * n2)
-        r = t % (n1 * n2)
-        f = wp.vec3i(0, 0, 0)
-        f[a1] = r // n2
-        f[a2] = r % n2
-        f[axis] = side * shape[axis]
-        F = flux[f[0], f[1], f[2]]
-        if side == 0:
-            v = weight * F
-        else:
-            v = -weight * F
+    for axis in range(3):
+        a1 = (axis + 1) % 3
+        a2 = (axis + 2) % 3
+        n1 = shape[a1]
+        n2 = shape[a2]
+        if t >= 0 and t < 2 * n1 * n2:
+            side = t // (n1 * n2)
+            r = t % (n1 * n2)
+            f = wp.vec3i(0, 0, 0)
+            f[a1] = r // n2
+            f[a2] = r % n2
+            f[axis] = side * shape[axis]
+            F = wp.float64(0.0)
+            if axis == 0:
+                F = limited(flux_u, scale, 0, f)
+            elif axis == 1:
+                F = limited(flux_v, scale, 1, f)
+            else:
+                F = limited(flux_w, scale, 2, f)
+            if side == 0:
+                v = weight * F
+            else:
+                v = -weight * F
+        t -= 2 * n1 * n2
     wp.tile_atomic_add(total, wp.tile_sum(wp.tile(v)), offset=(0,))
-
-
-@wp.kernel
-def heun_average(
-    q_start: wp.array3d(dtype=wp.float64), substep: wp.array(dtype=wp.int32), q: wp.array3d(dtype=wp.float64)
-):
-    """Second stage of SSP-RK2 (Shu & Osher 1988): q = (q_start + q_after_two_euler_steps) / 2, a convex
-    combination, so positivity and the bounds of both stages carry over and the total stays exact."""
-    if idle(substep):
-        return
-    i, j, k = wp.tid()
-    q[i, j, k] = wp.float64(0.5) * (q_start[i, j, k] + q[i, j, k])
-
-
-@wp.kernel
-def copy_scalar(
-    src: wp.array3d(dtype=wp.float64), substep: wp.array(dtype=wp.int32), dst: wp.array3d(dtype=wp.float64)
-):
-    """dst = src (the start of an SSP-RK2 sub-step; a kernel rather than wp.copy so that it can idle)."""
-    if idle(substep):
-        return
-    i, j, k = wp.tid()
-    dst[i, j, k] = src[i, j, k]
 
 
 @wp.kernel
