@@ -1,6 +1,7 @@
 """``hpcevap bench``: time per step of scenes, by the paper's Table 1 columns, beside Table 1.
 
     hpcevap bench [SCENE ...] [--device D] [--steps N] [--warmup W] [--set KEY=VALUE ...] [--out FILE]
+                  [--dt DT] [--profile N]
 
 SCENE is a scene file or the name of a shipped scene (``configs/scenes/NAME.toml``); none = the five paper
 scenes. Per scene:
@@ -16,7 +17,9 @@ scenes. Per scene:
    inside a conditional node (a ``wp.capture_while`` / ``capture_if`` body), so such a loop counts to the
    column that was running when it started. On the CPU (no events) the clock synchronises and reads the
    wall clock at each column change instead; the record says which (``phase_method``);
-4. one step without a graph counts the kernel launches (every iteration of every device-side loop counted).
+4. one step without a graph counts the kernel launches (every iteration of every device-side loop counted);
+5. with ``--profile N`` (CUDA), N more steps as a run takes them under Warp's CUDA activity timing: GPU time
+   and launches per kernel per step.
 
 Columns (paper Table 1): Ptcl = the liquid (SPH, its own neighbour search included), Grid = the air grid,
 Neigh = the coupling's neighbour search, Heat = heat transfer and interpolation (exchange and texel
@@ -211,6 +214,7 @@ def time_scene(
     warmup: int = 10,
     dt: float | None = None,
     phase_steps: int = 10,
+    profile: int = 0,
 ) -> dict[str, Any]:
     """Bench one scene (module docstring); returns the record written to ``--out``."""
     import warp as wp
@@ -283,6 +287,8 @@ def time_scene(
     wp.synchronize_device(dev)
     launches = sum(model.launcher.counts.values()) - before
 
+    kernels = _profile(solver, step_dt, profile) if profile > 0 and clock.cuda else None
+
     name = cfg.name
     paper = PAPER_TABLE_1.get(name)
     median_ms = 1e3 * statistics.median(per_step)
@@ -309,6 +315,7 @@ def time_scene(
         "phased_step_ms_median": statistics.median(phased_totals),
         "iterations": _summary(iterations),
         "launches_per_step": launches,
+        "kernel_profile": kernels,
         "air_cells": list(model.air.shape) if model.air is not None else None,
         "liquid_particles": (
             int(model.liquid.particle_active.numpy().sum()) if model.liquid is not None else None
@@ -319,6 +326,24 @@ def time_scene(
         "paper_step_ms": paper_step_ms(name),
         "speedup": (paper_step_ms(name) / median_ms) if paper is not None else None,
     }
+
+
+def _profile(solver: Any, dt: float, steps: int) -> list[dict[str, Any]]:
+    """GPU time per kernel per step over ``steps`` steps as a run takes them (Warp's CUDA activity timing),
+    largest first."""
+    import warp as wp
+
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    for _ in range(steps):
+        solver.step(dt)
+    results = wp.timing_end()
+    total: dict[str, list[float]] = {}
+    for r in results:
+        entry = total.setdefault(r.name, [0.0, 0.0])
+        entry[0] += r.elapsed / steps
+        entry[1] += 1.0 / steps
+    rows = [{"kernel": k, "ms_per_step": v[0], "launches_per_step": v[1]} for k, v in total.items()]
+    return sorted(rows, key=lambda row: -row["ms_per_step"])
 
 
 def _fmt(v: float | None, width: int = 7, digits: int = 2) -> str:
@@ -377,6 +402,9 @@ def add_parser(sub: Any) -> Callable[[argparse.Namespace], int]:
     p.add_argument("--dt", type=float, help="fixed dt [s] (default: the dt a run takes)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--out", type=Path, help="write the records as JSON")
+    p.add_argument(
+        "--profile", type=int, default=0, metavar="N", help="CUDA only: GPU time per kernel over N more steps"
+    )
     return command
 
 
@@ -393,8 +421,12 @@ def command(args: argparse.Namespace) -> int:
             raise UserInputError(f"bench: scene {n!r} not found; allowed: a scene file or one of {shipped}")
     records = []
     for path in paths:
-        records.append(time_scene(path, args.overrides, args.device, args.steps, args.warmup, args.dt))
+        a = args
+        rec = time_scene(path, a.overrides, a.device, a.steps, a.warmup, a.dt, profile=a.profile)
+        records.append(rec)
         print(table(records[-1:]).splitlines()[2], flush=True)
+        for row in (rec["kernel_profile"] or [])[:25]:
+            print(f"    {row['ms_per_step']:8.3f} ms {row['launches_per_step']:7.1f}x  {row['kernel']}")
     print(table(records))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
