@@ -4,7 +4,11 @@ Hierarchy. Level 0 is the air grid; level l + 1 halves every axis (ceil), as lon
 has at least 4 cells. A coarse cell is air when any of its (up to 8) children is air, recomputed at each
 solve because liquid cells move; a coarse cell's domain side is open (Dirichlet p = 0) when a child air
 cell's side there is open (static, from the face types). The coarse operators are rediscretised: the same
-7-point form as level 0 with c1 / 4^l (cell edge 2^l h), which keeps them symmetric and semi-definite.
+7-point form as level 0 with c1 / 4^l (cell edge 2^l h), each face weighted by the mean weight of the 2 x 2
+finer faces it is made of (level 0: 1 between two air cells, else 0). A thin wall (the glass, the plate)
+so stays a wall at every level instead of vanishing into coarse cells that are air on both sides; the
+operators stay symmetric and semi-definite (weighted graph Laplacians). Measured on the CPU, glass at
+32^3: 12 -> 10 PCG iterations; humid_box (no solids) unchanged.
 
 Transfers (cell-centred). Prolongation P is trilinear: per axis a fine cell takes 3/4 of its parent and 1/4
 of the parent's neighbour on its side (all of it from the parent where that neighbour lies outside the
@@ -106,44 +110,133 @@ def coarsen_flags(fine_flag: wp.array3d(dtype=wp.int32), coarse_flag: wp.array3d
 
 
 @wp.kernel
-def level_diagonal(op: SevenPointOperator, diag: wp.array3d(dtype=wp.float64)):
-    """The diagonal of A on this level, 0 for a cell that is not an unknown: not air, or an air cell whose row
-    of A is zero (no air neighbour, no open face, c0 = 0). The V-cycle leaves such a cell out (z = 0,
-    residual 0); smoothing it with a stand-in diagonal while the residual used the zero row made M
-    unsymmetric (measured |<M a, b> - <a, M b>| ~ 1e-4 relative on random solids)."""
+def level_diagonal(
+    op: SevenPointOperator,
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    diag: wp.array3d(dtype=wp.float64),
+):
+    """The diagonal of the level's operator, c0 + c1 (sum of its face weights + open faces), 0 for a cell that
+    is not an unknown: not air, or an air cell whose row is zero (no conducting face, no open face, c0 = 0).
+    The V-cycle leaves such a cell out (z = 0, residual 0); smoothing it with a stand-in diagonal while the
+    residual used the zero row made M unsymmetric (measured |<M a, b> - <a, M b>| ~ 1e-4 relative on random
+    solids)."""
     i, j, k = wp.tid()
-    c = wp.vec3i(i, j, k)
     d = wp.float64(0.0)
     if op.cell_flag[i, j, k] == AIR:
-        n = 0
-        for axis in range(3):
-            for side in range(2):
-                if is_air(op.cell_flag, shifted(c, axis, 2 * side - 1)):
-                    n += 1
+        n = wp.float64(
+            wx[i, j, k] + wx[i + 1, j, k] + wy[i, j, k] + wy[i, j + 1, k] + wz[i, j, k] + wz[i, j, k + 1]
+        )
         if op.dirichlet != 0:
-            n += op.open_count[i, j, k]
-        d = op.c0 + op.c1 * wp.float64(n)
+            n += wp.float64(op.open_count[i, j, k])
+        d = op.c0 + op.c1 * n
     diag[i, j, k] = d
 
 
 @wp.func
-def neighbour_sum(z: wp.array3d(dtype=wp.float64), i: int, j: int, k: int) -> wp.float64:
-    """Sum of z over the six neighbours inside the grid. z is 0 on every cell that is not an unknown (each
-    half sweep writes it so), so this is the sum over the neighbours that are air."""
+def neighbour_sum(
+    z: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
+    i: int,
+    j: int,
+    k: int,
+) -> wp.float64:
+    """sum_nb w_f z_nb over the six faces of cell (i, j, k). On level 0 (``weighted`` = 0) every w_f between
+    two air cells is 1, and z is 0 on every cell that is not an unknown (each half sweep writes it so), so
+    the plain sum over the neighbours inside the grid is the same number without reading the weights."""
     s = wp.float64(0.0)
+    if weighted == 0:
+        if i > 0:
+            s += z[i - 1, j, k]
+        if i + 1 < z.shape[0]:
+            s += z[i + 1, j, k]
+        if j > 0:
+            s += z[i, j - 1, k]
+        if j + 1 < z.shape[1]:
+            s += z[i, j + 1, k]
+        if k > 0:
+            s += z[i, j, k - 1]
+        if k + 1 < z.shape[2]:
+            s += z[i, j, k + 1]
+        return s
     if i > 0:
-        s += z[i - 1, j, k]
+        s += wp.float64(wx[i, j, k]) * z[i - 1, j, k]
     if i + 1 < z.shape[0]:
-        s += z[i + 1, j, k]
+        s += wp.float64(wx[i + 1, j, k]) * z[i + 1, j, k]
     if j > 0:
-        s += z[i, j - 1, k]
+        s += wp.float64(wy[i, j, k]) * z[i, j - 1, k]
     if j + 1 < z.shape[1]:
-        s += z[i, j + 1, k]
+        s += wp.float64(wy[i, j + 1, k]) * z[i, j + 1, k]
     if k > 0:
-        s += z[i, j, k - 1]
+        s += wp.float64(wz[i, j, k]) * z[i, j, k - 1]
     if k + 1 < z.shape[2]:
-        s += z[i, j, k + 1]
+        s += wp.float64(wz[i, j, k + 1]) * z[i, j, k + 1]
     return s
+
+
+@wp.kernel
+def face_weights(
+    cell_flag: wp.array3d(dtype=wp.int32),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+):
+    """Level 0: weight 1 on a face between two air cells, else 0. Launched over (nx + 1, ny + 1, nz + 1)."""
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    nx = cell_flag.shape[0]
+    ny = cell_flag.shape[1]
+    nz = cell_flag.shape[2]
+    if j < ny and k < nz:
+        wx[i, j, k] = wp.where(is_air(cell_flag, shifted(f, 0, -1)) and is_air(cell_flag, f), 1.0, 0.0)
+    if i < nx and k < nz:
+        wy[i, j, k] = wp.where(is_air(cell_flag, shifted(f, 1, -1)) and is_air(cell_flag, f), 1.0, 0.0)
+    if i < nx and j < ny:
+        wz[i, j, k] = wp.where(is_air(cell_flag, shifted(f, 2, -1)) and is_air(cell_flag, f), 1.0, 0.0)
+
+
+@wp.func
+def coarse_face(w: wp.array3d(dtype=wp.float32), axis: int, I: int, J: int, K: int) -> float:
+    """Mean weight of the 2 x 2 fine faces that make up coarse face (I, J, K) along axis (faces off the
+    fine grid count as 0): the coarse face conducts as much of its area as its fine faces do."""
+    s = 0.0
+    a1 = (axis + 1) % 3
+    a2 = (axis + 2) % 3
+    for b in range(2):
+        for c in range(2):
+            f = wp.vec3i(I, J, K)
+            f[axis] = 2 * f[axis]
+            f[a1] = 2 * f[a1] + b
+            f[a2] = 2 * f[a2] + c
+            if f[axis] < w.shape[axis] and f[a1] < w.shape[a1] and f[a2] < w.shape[a2]:
+                s += w[f[0], f[1], f[2]]
+    return 0.25 * s
+
+
+@wp.kernel
+def coarsen_weights(
+    fx: wp.array3d(dtype=wp.float32),
+    fy: wp.array3d(dtype=wp.float32),
+    fz: wp.array3d(dtype=wp.float32),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+):
+    """Coarse face weights from the fine ones; launched over the coarse (nx + 1, ny + 1, nz + 1)."""
+    I, J, K = wp.tid()
+    nx = wy.shape[0]
+    ny = wx.shape[1]
+    nz = wx.shape[2]
+    if J < ny and K < nz:
+        wx[I, J, K] = coarse_face(fx, 0, I, J, K)
+    if I < nx and K < nz:
+        wy[I, J, K] = coarse_face(fy, 1, I, J, K)
+    if I < nx and J < ny:
+        wz[I, J, K] = coarse_face(fz, 2, I, J, K)
 
 
 @wp.kernel
@@ -152,6 +245,10 @@ def smooth(
     first: int,
     r: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
@@ -171,7 +268,7 @@ def smooth(
         z[i, j, k] = v
         return
     if mine and d > wp.float64(0.0):
-        z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, i, j, k)) / d
+        z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
 
 
 @wp.kernel
@@ -180,6 +277,10 @@ def smooth_prolonged(
     coarse: wp.array3d(dtype=wp.float64),
     r: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
@@ -198,8 +299,20 @@ def smooth_prolonged(
         for side in range(2):
             nb = shifted(wp.vec3i(i, j, k), axis, 2 * side - 1)
             if nb[axis] >= 0 and nb[axis] < z.shape[axis]:
-                if diag[nb[0], nb[1], nb[2]] > wp.float64(0.0):
-                    s += z[nb[0], nb[1], nb[2]] + prolonged(coarse, nb[0], nb[1], nb[2])
+                f = wp.vec3i(i, j, k)
+                f[axis] = f[axis] + side
+                w = wp.float64(0.0)
+                if weighted == 0:
+                    if diag[nb[0], nb[1], nb[2]] > wp.float64(0.0):
+                        w = wp.float64(1.0)
+                elif axis == 0:
+                    w = wp.float64(wx[f[0], f[1], f[2]])
+                elif axis == 1:
+                    w = wp.float64(wy[f[0], f[1], f[2]])
+                else:
+                    w = wp.float64(wz[f[0], f[1], f[2]])
+                if w > wp.float64(0.0):
+                    s += w * (z[nb[0], nb[1], nb[2]] + prolonged(coarse, nb[0], nb[1], nb[2]))
     z[i, j, k] = (r[i, j, k] + c1 * s) / d
 
 
@@ -208,6 +321,10 @@ def smooth_dot(
     color: int,
     r: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     slot: int,
@@ -233,7 +350,7 @@ def smooth_dot(
         zi = z[i, j, k]
         d = diag[i, j, k]
         if (i + j + k) % 2 == color and d > wp.float64(0.0):
-            zi = (r[i, j, k] + c1 * neighbour_sum(z, i, j, k)) / d
+            zi = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
             z[i, j, k] = zi
         rz = r[i, j, k] * zi
         if set_direction != 0:
@@ -246,16 +363,20 @@ def level_residual(
     r: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     i: int,
     j: int,
     k: int,
 ) -> wp.float64:
-    """(r - A z)_i on an unknown, 0 elsewhere: A z = d z_i - c1 sum_nb z_nb (z = 0 off the unknowns)."""
+    """(r - A z)_i on an unknown, 0 elsewhere: A z = d z_i - c1 sum_nb w_f z_nb."""
     d = diag[i, j, k]
     if d <= wp.float64(0.0):
         return wp.float64(0.0)
-    return r[i, j, k] - d * z[i, j, k] + c1 * neighbour_sum(z, i, j, k)
+    return r[i, j, k] - d * z[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)
 
 
 @wp.kernel
@@ -264,6 +385,10 @@ def restrict_residual(
     r: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     coarse_diag: wp.array3d(dtype=wp.float64),
     coarse: wp.array3d(dtype=wp.float64),
@@ -280,9 +405,9 @@ def restrict_residual(
         nx = z.shape[0]
         ny = z.shape[1]
         nz = z.shape[2]
-        wx = taps(I, nx, coarse.shape[0])
-        wy = taps(J, ny, coarse.shape[1])
-        wz = taps(K, nz, coarse.shape[2])
+        tx = taps(I, nx, coarse.shape[0])
+        ty = taps(J, ny, coarse.shape[1])
+        tz = taps(K, nz, coarse.shape[2])
         for a in range(4):
             i = 2 * I - 1 + a
             if i < 0 or i >= nx:
@@ -291,12 +416,12 @@ def restrict_residual(
                 j = 2 * J - 1 + b
                 if j < 0 or j >= ny:
                     continue
-                wxy = wx[a] * wy[b]
+                txy = tx[a] * ty[b]
                 for c in range(4):
                     k = 2 * K - 1 + c
                     if k < 0 or k >= nz or (i + j + k) % 2 != color:
                         continue
-                    s += wxy * wz[c] * level_residual(r, z, diag, c1, i, j, k)
+                    s += txy * tz[c] * level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
     coarse[I, J, K] = wp.float64(0.125) * s
 
 
@@ -305,6 +430,10 @@ def coarsest_solve(
     sweeps: int,
     r: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
     c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
@@ -327,7 +456,7 @@ def coarsest_solve(
             c = unravel(t, ny, nz)
             d = diag[c[0], c[1], c[2]]
             if d > wp.float64(0.0):
-                sum_nb = neighbour_sum(z, c[0], c[1], c[2])
+                sum_nb = neighbour_sum(z, wx, wy, wz, weighted, c[0], c[1], c[2])
                 z[c[0], c[1], c[2]] = (r[c[0], c[1], c[2]] + c1 * sum_nb) / d
 
 
@@ -382,6 +511,7 @@ class Multigrid:
         self.r = [None]
         self.z = [None]
         self.diag = [wp.zeros(shapes[0], dtype=wp.float64, device=dev)]
+        self.weights = [self._face_arrays(shapes[0], dev)]
         for shape in shapes[1:]:
             sides = [coarsen_any(s) for s in sides]
             self.flag.append(wp.zeros(shape, dtype=wp.int32, device=dev))
@@ -389,6 +519,7 @@ class Multigrid:
             self.r.append(wp.zeros(shape, dtype=wp.float64, device=dev))
             self.z.append(wp.zeros(shape, dtype=wp.float64, device=dev))
             self.diag.append(wp.zeros(shape, dtype=wp.float64, device=dev))
+            self.weights.append(self._face_arrays(shape, dev))
         self.ops = [SevenPointOperator() for _ in shapes]  # built once, coefficients set per solve
         self.c1 = [0.0 for _ in shapes]
         # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with as many sweeps each way as
@@ -396,6 +527,14 @@ class Multigrid:
         # launch. An exact solve would fail on the singular all-Neumann operator of a closed box.
         self.coarse_sweeps = max(2, max(shapes[-1]))
         self.cells0 = int(np.prod(shapes[0]))
+
+    @staticmethod
+    def _face_arrays(shape: tuple[int, ...], dev: object) -> list[wp.array]:
+        nx, ny, nz = shape
+        return [
+            wp.zeros(s, dtype=wp.float32, device=dev)
+            for s in ((nx + 1, ny, nz), (nx, ny + 1, nz), (nx, ny, nz + 1))
+        ]
 
     @property
     def levels(self) -> int:
@@ -409,11 +548,15 @@ class Multigrid:
         L = self.launcher
         self.flag[0], self.open[0] = cell_flag, open_count
         for lv in range(self.levels):
+            corners = tuple(n + 1 for n in self.shapes[lv])
             if lv > 0:
                 L.launch(self.phase, coarsen_flags, self.shapes[lv], [self.flag[lv - 1], self.flag[lv]])
+                L.launch(self.phase, coarsen_weights, corners, [*self.weights[lv - 1], *self.weights[lv]])
+            else:
+                L.launch(self.phase, face_weights, corners, [cell_flag, *self.weights[0]])
             self.c1[lv] = c1 / 4.0**lv
             op = set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, self.c1[lv], dirichlet)
-            L.launch(self.phase, level_diagonal, self.shapes[lv], [op, self.diag[lv]])
+            L.launch(self.phase, level_diagonal, self.shapes[lv], [op, *self.weights[lv], self.diag[lv]])
 
     def apply(
         self,
@@ -431,37 +574,37 @@ class Multigrid:
         ph = self.phase
         self.r[0], self.z[0] = r, z
         last = self.levels - 1
-        zr, d, c1 = self.z, self.diag, self.c1
+        zr, d = self.z, self.diag
+
+        def operator(lv: int) -> list:
+            """A level's operator as kernel arguments: diagonal, face weights, weighted flag, c1."""
+            return [d[lv], *self.weights[lv], int(lv > 0), self.c1[lv]]
+
+        def sweep(lv: int, color: int, first: int) -> None:
+            L.launch(ph, smooth, self.shapes[lv], [color, first, self.r[lv], *operator(lv), zr[lv], state])
+
         for lv in range(last):  # down: pre-smooth red then black, restrict the residual (red cells only)
             for s in range(self.sweeps):
-                L.launch(
-                    ph, smooth, self.shapes[lv], [0, int(s == 0), self.r[lv], d[lv], c1[lv], zr[lv], state]
-                )
-                L.launch(ph, smooth, self.shapes[lv], [1, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
-            L.launch(
-                ph,
-                restrict_residual,
-                self.shapes[lv + 1],
-                [0, self.r[lv], zr[lv], d[lv], c1[lv], d[lv + 1], self.r[lv + 1], state],
-            )
-        L.launch(
-            ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], d[last], c1[last], zr[last], state]
-        )
+                sweep(lv, 0, int(s == 0))
+                sweep(lv, 1, 0)
+            inputs = [0, self.r[lv], zr[lv], *operator(lv), d[lv + 1], self.r[lv + 1], state]
+            L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
+        L.launch(ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], *operator(last), zr[last], state])
         for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
             for s in range(self.sweeps):
                 if s == 0:
-                    inputs = [1, zr[lv + 1], self.r[lv], d[lv], c1[lv], zr[lv], state]
+                    inputs = [1, zr[lv + 1], self.r[lv], *operator(lv), zr[lv], state]
                     L.launch(ph, smooth_prolonged, self.shapes[lv], inputs)
                 else:
-                    L.launch(ph, smooth, self.shapes[lv], [1, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
+                    sweep(lv, 1, 0)
                 if lv > 0 or s < self.sweeps - 1:
-                    L.launch(ph, smooth, self.shapes[lv], [0, 0, self.r[lv], d[lv], c1[lv], zr[lv], state])
+                    sweep(lv, 0, 0)
         padded = (self.cells0 + BLOCK - 1) // BLOCK * BLOCK
         color = 0 if last > 0 else -1  # a single level: the coarsest solve was the whole V-cycle
         L.launch(
             ph,
             smooth_dot,
             padded,
-            [color, r, d[0], c1[0], z, slot, set_direction, p, scalars, state],
+            [color, r, *operator(0), z, slot, set_direction, p, scalars, state],
             block_dim=BLOCK,
         )

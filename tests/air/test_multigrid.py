@@ -53,9 +53,10 @@ def _restrict(f: np.ndarray, fine_diag: wp.array, coarse_diag: wp.array) -> np.n
     fa = wp.array(f, dtype=wp.float64, device=DEV)
     z = wp.zeros(f.shape, dtype=wp.float64, device=DEV)
     out = np.zeros(coarse_diag.shape)
+    weights = mg.Multigrid._face_arrays(f.shape, DEV)  # z = 0: the weights do not enter
     for color in (0, 1):
         rc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
-        inputs = [color, fa, z, fine_diag, 1.0, coarse_diag, rc, state]
+        inputs = [color, fa, z, fine_diag, *weights, 0, 1.0, coarse_diag, rc, state]
         wp.launch(mg.restrict_residual, coarse_diag.shape, inputs, device=DEV)
         out += rc.numpy()
     return out
@@ -105,15 +106,19 @@ def test_fused_correction_and_sweep_equal_the_two_passes() -> None:
     z0 = np.where(unknown, RNG.standard_normal(shape), 0.0)
     r = wp.array(np.where(unknown, RNG.standard_normal(shape), 0.0), dtype=wp.float64, device=DEV)
     state = wp.zeros(2, dtype=wp.int32, device=DEV)
+    w = grid.weights[0]
     fused = wp.array(z0, dtype=wp.float64, device=DEV)
-    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], c1, fused, state], device=DEV)
+    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], *w, 0, c1, fused, state], device=DEV)
+    weighted = wp.array(z0, dtype=wp.float64, device=DEV)  # the same with level 0's face weights read
+    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], *w, 1, c1, weighted, state], device=DEV)
     pe = wp.zeros(shape, dtype=wp.float64, device=DEV)
     wp.launch(_prolong, shape, [e, grid.diag[0], pe], device=DEV)
     ref = wp.array(z0 + pe.numpy(), dtype=wp.float64, device=DEV)
-    wp.launch(mg.smooth, shape, [1, 0, r, grid.diag[0], c1, ref, state], device=DEV)
+    wp.launch(mg.smooth, shape, [1, 0, r, grid.diag[0], *w, 0, c1, ref, state], device=DEV)
     black = (np.indices(shape).sum(axis=0) % 2 == 1) & unknown
     # The same sums in a different order: round-off only (values ~1, 12 terms).
     assert np.abs(fused.numpy()[black] - ref.numpy()[black]).max() <= 1e-12
+    assert np.abs(weighted.numpy() - fused.numpy()).max() <= 1e-12
     assert np.array_equal(fused.numpy()[~black], z0[~black])  # the other cells are not touched
 
 
