@@ -100,9 +100,13 @@ class PhaseClock:
         self.current = None
         self.top = None
         if self.cuda and self.device.captures.get(self.device.stream) is not None:
-            g = self.wp.capture_pause(device=self.device)  # learn the top-level graph's handle
+            # Learn the top-level graph's handle by pausing and resuming the capture, as wp.capture_while
+            # does around its body (these two are not exported by warp 1.19, the pinned version).
+            from warp._src.context import capture_pause, capture_resume
+
+            g = capture_pause(device=self.device)
             self.top = g.graph.value
-            self.wp.capture_resume(g, device=self.device)
+            capture_resume(g, device=self.device)
         self._mark("start")
 
     def _top_level(self) -> bool:
@@ -266,7 +270,8 @@ def time_scene(
                 step_systems(step_dt)
                 clock.stop()
             graph = capture.graph
-        except RuntimeError as exc:  # an event where CUDA allows none: fall back to steps without a graph
+        except Exception as exc:  # noqa: BLE001 - any failure of the timed capture: steps without a graph
+            graph = None
             method = f"cuda events, steps without a graph (capture with events failed: {exc})"
     elif clock.cuda:
         method = "cuda events, steps without a graph"
