@@ -6,7 +6,7 @@
 For each case, a sweep of resolution and time step (and of a solver tolerance where the case has one):
 the error against the reference and the wall time of the run on ``--device``. Writes DIR/pareto.json,
 DIR/pareto.md (the table) and DIR/pareto.png (error against run time, one panel per case, the shipped
-setting circled). Cost on the 2-core development CPU: about 10 minutes for all cases.
+setting circled). Cost on the (shared, 2-core) development CPU: about 20 minutes for all cases.
 
 Cases and references:
 - ``saturation``: p_sat(T) of the two formulas (Magnus, Eq. 11; Wagner & Pruss 1993, "iapws") against
@@ -178,7 +178,8 @@ def case_liquid_heat(device: str) -> list[Row]:
     rows = []
     end = 3.0
     with tempfile.TemporaryDirectory() as tmp:
-        for s, dt in ((0.005, 0.1), (0.005, 0.025), (0.0035, 0.1), (0.0025, 0.1), (0.0025, 0.025)):
+        # spacings that divide the slabs (5 cm x 3.5 cm), so both lattices meet at x = 0
+        for s, dt in ((0.005, 0.1), (0.005, 0.05), (0.005, 0.025), (0.0025, 0.1), (0.0025, 0.05)):
             path = Path(tmp) / "slabs.toml"
             path.write_text(SLABS.format(dt=dt, s=s))
             _, liq = _liquid(path, [], device)
