@@ -12,6 +12,7 @@ import warp as wp
 from hpcevap import benchmark
 from hpcevap.cli import main
 
+DEVICES = ["cpu"] + (["cuda:0"] if wp.get_cuda_device_count() > 0 else [])
 TINY = {
     "humid_box": ["air.cell_size_m=0.0625"],  # 8^3 cells
     "drop_notex": ["air.cell_size_m=0.008", "liquid.particle_spacing_m=0.002"],  # 16^3 cells, ~20 particles
@@ -40,13 +41,16 @@ def test_phase_clock_attributes_wall_time_to_the_right_column() -> None:
     assert abs(sum(ms.values()) - clock.total_ms()) < 1e-9  # every interval is counted once
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("name", sorted(TINY))
-def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, capsys) -> None:
+def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, device: str, capsys) -> None:
     out = tmp_path / "bench.json"
-    args = ["bench", name, "--device", "cpu", "--steps", "3", "--warmup", "1", "--out", str(out)]
+    args = ["bench", name, "--device", device, "--steps", "3", "--warmup", "1", "--out", str(out)]
     assert main([*args, *(x for s in TINY[name] for x in ("--set", s))]) == 0
     (rec,) = json.loads(out.read_text())
-    assert rec["device"] == "cpu" and rec["steps"] == 3 and rec["launches_per_step"] > 0
+    assert rec["device"] == device and rec["steps"] == 3 and rec["launches_per_step"] > 0
+    if device != "cpu":  # the phases come from events inside the replayed graph
+        assert rec["phase_method"] == "cuda events in graph"
     assert rec["step_ms_min"] <= rec["step_ms_median"] <= rec["step_ms_max"]
     columns = set(rec["phase_ms_median"])
     its = rec["iterations"]
