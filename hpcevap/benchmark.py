@@ -338,10 +338,14 @@ def _profile(solver: Any, dt: float, steps: int) -> list[dict[str, Any]]:
     largest first."""
     import warp as wp
 
-    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
-    for _ in range(steps):
-        solver.step(dt)
-    results = wp.timing_end()
+    try:
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        for _ in range(steps):
+            solver.step(dt)
+        results = wp.timing_end()
+    except Exception as exc:  # activity timing unavailable here: the rest of the record still stands
+        print(f"bench: --profile failed: {exc}", file=sys.stderr)
+        return []
     total: dict[str, list[float]] = {}
     for r in results:
         entry = total.setdefault(r.name, [0.0, 0.0])
