@@ -1,4 +1,5 @@
-"""``hpcevap run | validate | info``. Bad input: one line on stderr, exit status 2, nothing written.
+"""``hpcevap run | validate | info | bench | sweep | render``. Bad input: one line on stderr, exit status 2,
+nothing written.
 
 Exit statuses (docs/run-safety.md): 0 complete, 2 bad input or run directory in use, 3 diverged,
 74 a write failed, 75 stopped early (resume, or start again if nothing was written), 130 SIGINT.
@@ -27,6 +28,9 @@ from hpcevap.errors import (
     UserInputError,
 )
 from hpcevap.parallel.rank import is_root
+
+_MODULE_COMMANDS: dict = {}
+"""Subcommands whose module builds its own parser and returns the command (``bench``)."""
 
 if TYPE_CHECKING:
     from hpcevap.config import LoadedScene
@@ -74,6 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     from hpcevap.sweep.cli import add_parser as add_sweep
 
     add_sweep(sub)
+    from hpcevap.benchmark import add_parser as add_bench
+
+    _MODULE_COMMANDS["bench"] = add_bench(sub)
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
@@ -372,6 +379,7 @@ def _main(argv: list[str] | None, early: _EarlySignals) -> int:
         from hpcevap.sweep.cli import cmd_sweep
 
         commands = {"validate": cmd_validate, "info": cmd_info, "render": cmd_render, "sweep": cmd_sweep}
+        commands.update(_MODULE_COMMANDS)
         return commands[args.command](args)
     except UserInputError as exc:
         print(f"hpcevap: error: {exc}", file=sys.stderr)
