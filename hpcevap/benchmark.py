@@ -72,7 +72,7 @@ def column_of(phase: str) -> str:
         return "Neigh"
     if phase in ("exchange.heat", "surface.temperature"):
         return "Heat"
-    if system in ("exchange", "surface"):
+    if system in ("exchange", "surface", "fog"):  # fog: bulk condensation/evaporation of the air's vapour
         return "Eva"
     return "other"
 
