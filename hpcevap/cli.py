@@ -73,6 +73,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, args.overrides)
     systems = [n for n in ("air", "liquid", "surface", "exchange") if getattr(scene.config, n) is not None]
     print(f"{args.scene}: valid scene {scene.config.name!r} with {', '.join(systems) or 'no systems'}")
+    from hpcevap.estimate import estimate
+
+    print("\n".join(estimate(scene).lines()))
     return 0
 
 
@@ -135,6 +138,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     device = resolve_device(args.device)
     out = args.out if args.out is not None else Path("runs") / scene.config.name
+    from hpcevap.estimate import check_fits, estimate
+
+    est = estimate(scene, args.steps, args.stop_time)
+    for warning in check_fits(est, device, file=str(args.scene), out=out):  # refuses before allocating
+        if is_root():
+            print(f"hpcevap: {warning}", file=sys.stderr)
     _prepare_out(out, scene, resume=args.resume, overwrite=args.overwrite)
     talk = is_root() and not args.quiet
     t0 = time.perf_counter()
@@ -149,6 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
         tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
         tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
+        tee.write("".join(f"{line}\n" for line in est.lines()))
         sim = Simulation(
             model,
             out,

@@ -5,6 +5,7 @@ Scenes are data: TOML parsed by ``tomllib``; ``--set`` values are parsed as TOML
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 import math
@@ -48,6 +49,13 @@ class LoadedScene:
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
+MAX_DEPTH = 16
+"""Deepest nesting of tables and arrays a scene may have (the schema's deepest key,
+``air.inflow[0].center_m[0]``, is 4 levels down); deeper input is refused before anything recursive
+touches it."""
+_TOO_DEEP = f"nested more than {MAX_DEPTH} tables or arrays deep (a scene needs at most 4)"
+
+
 def parse_override(item: str, *, file: str) -> tuple[list[str], Any]:
     """``a.b.c=value`` -> (["a", "b", "c"], value), value parsed as a TOML value (bare words are strings)."""
     if "=" not in item:
@@ -56,10 +64,18 @@ def parse_override(item: str, *, file: str) -> tuple[list[str], Any]:
     parts = key.strip().split(".")
     if not all(p and (p.replace("_", "").isalnum() or p.isdigit()) for p in parts):
         raise SceneError(f"override key {key!r} is not a dotted name", file=file, key="--set")
+    if "\n" in raw or "\r" in raw:
+        raise SceneError(
+            f"override of {key.strip()!r}: the value must be on one line", file=file, key="--set"
+        )
+    if len(parts) > MAX_DEPTH:
+        raise SceneError(f"override key nests more than {MAX_DEPTH} levels deep", file=file, key="--set")
     try:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw.strip()
+        value = raw.strip()  # a bare word is a string (--set air.pcg_preconditioner=jacobi)
+    except RecursionError:
+        raise SceneError(_TOO_DEEP, file=file, key=f"--set {key.strip()}") from None
     return parts, value
 
 
@@ -98,6 +114,36 @@ def _format_loc(loc: tuple) -> str:
     return out or "(top level)"
 
 
+_ALLOWED_TYPE = {
+    "float_type": "a number",
+    "int_type": "an integer (no decimal point)",
+    "bool_type": "true or false",
+    "string_type": "a quoted string",
+    "tuple_type": "an array",
+    "list_type": "an array",
+    "model_type": "a table",
+    "dict_type": "a table",
+}
+"""Strict-mode type errors -> what the key takes (nothing is converted: ``"0.02"`` is not a number)."""
+
+
+def _toml_kind(value: Any) -> str:
+    """What the user wrote, in TOML words."""
+    if isinstance(value, bool):
+        return f"a boolean ({str(value).lower()})"
+    if isinstance(value, int):
+        return f"an integer ({value})"
+    if isinstance(value, float):
+        return f"a float ({value!r})"
+    if isinstance(value, str):
+        return f"a string ({json.dumps(value)[:40]})"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, dict):
+        return "a table"
+    return type(value).__name__
+
+
 def _one_line(err: ValidationError) -> tuple[str, str]:
     first = err.errors()[0]
     loc = tuple(first["loc"])
@@ -114,6 +160,10 @@ def _one_line(err: ValidationError) -> tuple[str, str]:
         msg = "required key is missing"
     elif first["type"] in ("finite_number",):
         msg = "must be a finite number (NaN and Inf are not allowed)"
+    elif first["type"] in _ALLOWED_TYPE:
+        return key, f"must be {_ALLOWED_TYPE[first['type']]}, not {_toml_kind(first.get('input'))}" + (
+            f" [and {len(err.errors()) - 1} more]" if len(err.errors()) > 1 else ""
+        )
     elif first["type"] == "union_tag_invalid":
         ctx = first.get("ctx", {})
         return key, f"shape must be one of {ctx.get('expected_tags', '')} (got {ctx.get('tag', '')!r})"
@@ -129,16 +179,36 @@ def _one_line(err: ValidationError) -> tuple[str, str]:
     return key, msg.replace("\n", " ")
 
 
-def _reject_nonfinite(data: Any, path: str, file: str) -> None:
-    # pydantic's allow_inf_nan covers float fields; this also catches NaN written where a string or int goes.
-    if isinstance(data, float) and not math.isfinite(data):
-        raise SceneError("must be a finite number (NaN and Inf are not allowed)", file=file, key=path)
-    if isinstance(data, dict):
-        for k, v in data.items():
-            _reject_nonfinite(v, f"{path}.{k}" if path else k, file)
-    elif isinstance(data, list):
-        for i, v in enumerate(data):
-            _reject_nonfinite(v, f"{path}[{i}]", file)
+def _check_values(data: Any, file: str) -> None:
+    """Walk the parsed scene without recursion: its depth, no NaN or Inf (pydantic's allow_inf_nan covers
+    float fields; this also catches NaN written where a string or int goes) and no TOML dates or times,
+    which no key takes."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise SceneError(_TOO_DEEP, file=file, key=path.split(".")[0].split("[")[0] or None)
+        if isinstance(node, float) and not math.isfinite(node):
+            raise SceneError("must be a finite number (NaN and Inf are not allowed)", file=file, key=path)
+        if isinstance(node, datetime.date | datetime.time):
+            raise SceneError(
+                f"must not be a TOML date or time (got {node.isoformat()}; quote it to make it a string)",
+                file=file,
+                key=path,
+            )
+        if isinstance(node, dict):
+            stack.extend((v, f"{path}.{k}" if path else str(k), depth + 1) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node))
+
+
+def _parse_toml(text: str, *, file: str, what: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"not valid TOML: {exc}", file=file, key=what) from None
+    except RecursionError:
+        raise SceneError(_TOO_DEEP, file=file, key=what) from None
 
 
 def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> LoadedScene:
@@ -150,19 +220,18 @@ def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     if not path.is_file():
         raise SceneError("scene path is not a file", file=file)
     try:
-        text = path.read_text(encoding="utf-8")
+        # utf-8-sig: a byte-order mark, which some Windows editors write, is dropped (TOML forbids it)
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise SceneError(f"cannot read scene file ({exc.__class__.__name__})", file=file) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"not valid TOML: {exc}", file=file) from None
+    data = _parse_toml(text, file=file, what="")
     for item in overrides:
         parts, value = parse_override(item, file=file)
         _apply_override(data, parts, value, file=file)
-    _reject_nonfinite(data, "", file)
+    _check_values(data, file)
     try:
-        cfg = SceneConfig.model_validate(data, context={"scene_dir": path.parent})
+        # JSON mode: strict validation takes TOML arrays as tuples (Python-mode strict wants tuple objects)
+        cfg = SceneConfig.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
         key, msg = _one_line(exc)
         raise SceneError(msg, file=file, key=key) from None

@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hpcevap.config.air import AirConfig
-from hpcevap.config.base import NonNegativeInt, PositiveFloat, PositiveInt, Section, Vec3
+from hpcevap.config.base import DT_MAX_S, NonNegativeInt, PositiveFloat, PositiveInt, Section, Vec3
 from hpcevap.config.exchange import ExchangeConfig
 from hpcevap.config.geometry import Rigid
 from hpcevap.config.liquid import LiquidConfig
@@ -25,8 +25,8 @@ class Domain(Section):
 
 
 class TimeConfig(Section):
-    dt_s: PositiveFloat
-    """Time step (the upper bound when a system limits it by CFL)."""
+    dt_s: float = Field(gt=0.0, le=DT_MAX_S)
+    """Time step (the upper bound when a system limits it by CFL); at most DT_MAX_S."""
     steps: PositiveInt | None = None
     """Default number of steps; --steps overrides."""
     stop_time_s: PositiveFloat | None = None

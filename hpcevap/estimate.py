@@ -1,0 +1,412 @@
+"""Memory and output volume of a scene, estimated from the validated scene before anything is allocated.
+
+``hpcevap validate`` prints the estimate; ``hpcevap run`` refuses (one line, exit 2) a scene whose arrays
+cannot fit the chosen device and warns above ``WARN_FRACTION`` of it. Nothing here allocates the state: the
+counts come from the scene's geometry (block volumes over s^3, rigid areas over s^2, textured areas over the
+texel area, the grid's round(size / h) cells), the bytes from per-element costs of each system's arrays.
+
+Calibration (``tests/foundation/test_estimate.py`` re-measures it): the per-element costs below are the
+bytes each system allocates per particle, cell or texel, read off Warp's allocation tracker
+(``wp.ScopedMemoryTracker``: every Warp array plus the hash grids' native buffers) while the systems of
+humid_box, hydrostatic, drop_notex, pool_box, sca_logo_tex, drop and glass were built on the CPU at two
+resolutions each, fitted per system by least squares (warp 1.19). Host memory of the set-up (NumPy
+temporaries: lattices, stencils, samples) was read with ``tracemalloc`` in the same builds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hpcevap.config import LoadedScene
+from hpcevap.config.liquid import FluidBox, FluidCylinder, FluidSphere
+
+WARN_FRACTION = 0.8
+"""``hpcevap run`` warns when the estimate exceeds this fraction of the device's free memory."""
+
+HASH_GRID_DIM = 128
+HASH_GRID_BYTES = 2 * HASH_GRID_DIM**3 * 4
+"""A ``wp.HashGrid(128, 128, 128)``: cell_starts and cell_ends, one int32 per hash cell each (16 MiB)."""
+
+# Device bytes per element, by system (see the module docstring for how they were measured).
+RIGID_PER_PARTICLE = 52
+"""x, normal (vec3f), area, body, temperature, fixed, density, heat capacity, conductivity (4 B each)."""
+LIQUID_PER_SLOT = 128
+"""Per particle slot (capacity): state, PCISPH and force arrays, and its hash-grid entries."""
+LIQUID_PER_BOUNDARY = 40
+"""Per layered boundary particle (Akinci 2012): position, psi, hash-grid entries."""
+LIQUID_PER_RIGID = 36
+LIQUID_HASH_GRIDS = 3
+"""The liquid's hash grids: fluid, rigid surface samples, layered boundary."""
+AIR_PER_CELL = 252
+"""Cell and face arrays, the PCG vectors and the multigrid hierarchy (about 1/7 more)."""
+SURFACE_PER_TEXEL = 191
+EXCHANGE_PER_CELL = 88
+EXCHANGE_PER_SLOT = 495
+"""Eight particle-cell pairs (cell, weight, conductance, heat, mass) and the adjust buffers."""
+EXCHANGE_PER_RIGID = 404
+EXCHANGE_PER_TEXEL = 426
+SYSTEM_OVERHEAD = 4 * 1024
+"""Small fixed arrays of each system (solver state, tallies, scans)."""
+
+# Host bytes of the set-up, transient NumPy arrays (tracemalloc peak).
+HOST_PER_SLOT = 170
+HOST_PER_BOUNDARY = 100
+HOST_PER_TEXEL = 4000
+HOST_PER_CELL = 90
+HOST_BASELINE = 400 * 1024**2
+"""Python, NumPy, Warp, xarray and netCDF loaded (resident set of a tiny run)."""
+
+# Output bytes.
+CHECKPOINT_PER_SLOT = 68
+CHECKPOINT_PER_TEXEL = 16
+CHECKPOINT_PER_CELL = 56
+CHECKPOINT_PER_RIGID = 4
+FIELDS_PER_CELL = 40
+"""Per snapshot: vapour density, air temperature, relative humidity (f8), flag and velocity (f4)."""
+FIELDS_PER_CELL_EXCHANGE = 16
+"""The exchange's evaporated and condensed mass per cell (f8)."""
+DIAGNOSTICS_PER_RECORD = 100 * 8
+"""About 100 float64 variables per diagnostics record."""
+
+
+@dataclass(frozen=True)
+class Counts:
+    """What the scene asks for, counted from its geometry (upper bounds where set-up drops some)."""
+
+    cells: int = 0
+    grid_shape: tuple[int, int, int] = (0, 0, 0)
+    liquid_initial: int = 0
+    liquid_capacity: int = 0
+    rigid_particles: int = 0
+    boundary_particles: int = 0
+    texels: int = 0
+    steps: int = 0
+    """Steps to the stop criterion at dt_s (an adaptive dt may take more)."""
+    diagnostics_records: int = 0
+    field_snapshots: int = 0
+
+
+@dataclass(frozen=True)
+class Estimate:
+    counts: Counts
+    device: dict[str, int] = field(default_factory=dict)
+    """Bytes of device arrays per system."""
+    host_setup: int = 0
+    """Peak host bytes of the set-up besides the device arrays (NumPy temporaries)."""
+    output: dict[str, int] = field(default_factory=dict)
+    """Bytes written: checkpoint.h5, field snapshots (fields/ and the joined fields.nc), diagnostics.nc."""
+
+    @property
+    def device_total(self) -> int:
+        return sum(self.device.values())
+
+    @property
+    def output_total(self) -> int:
+        return sum(self.output.values())
+
+    def host_total(self, device: str) -> int:
+        """Host bytes: on the CPU the arrays themselves live there too."""
+        arrays = self.device_total if device.startswith("cpu") else 0
+        return arrays + self.host_setup + HOST_BASELINE
+
+    def largest(self) -> str:
+        return max(self.device, key=self.device.get) if self.device else ""
+
+    def knob(self) -> str:
+        """The scene key that shrinks the largest part of the estimate."""
+        big = self.largest()
+        return {
+            "liquid": "liquid.particle_spacing_m (x2 = 1/8 of the particles)",
+            "exchange": "liquid.particle_spacing_m or air.cell_size_m",
+            "air": "air.cell_size_m (x2 = 1/8 of the cells)",
+            "surface": "surface.texel_size_m (x2 = 1/4 of the texels)",
+            "rigids": "rigid_particle_spacing_m (x2 = 1/4 of the rigid particles)",
+        }.get(big, "the scene's resolution")
+
+    def lines(self) -> list[str]:
+        c = self.counts
+        parts = [
+            f"{c.cells:,} cells {c.grid_shape[0]}x{c.grid_shape[1]}x{c.grid_shape[2]}" if c.cells else "",
+            f"{c.liquid_capacity:,} particle slots ({c.liquid_initial:,} initial)"
+            if c.liquid_capacity
+            else "",
+            f"{c.rigid_particles:,} rigid particles" if c.rigid_particles else "",
+            f"{c.texels:,} texels" if c.texels else "",
+        ]
+        by_system = ", ".join(f"{k} {fmt_bytes(v)}" for k, v in self.device.items())
+        out = [
+            "estimate: " + ", ".join(p for p in parts if p),
+            f"estimate: device arrays {fmt_bytes(self.device_total)} ({by_system})",
+            f"estimate: host {fmt_bytes(self.host_total('cpu'))} on --device cpu, "
+            f"{fmt_bytes(self.host_total('cuda'))} with a CUDA device",
+            f"estimate: output {fmt_bytes(self.output_total)} over {c.steps:,} steps ("
+            + ", ".join(f"{k} {fmt_bytes(v)}" for k, v in self.output.items())
+            + ")",
+        ]
+        return out
+
+
+def fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024.0 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024.0
+    return f"{n:.1f} TiB"  # pragma: no cover
+
+
+# -- counts -------------------------------------------------------------------------------------------------
+
+
+def _block_count(block: FluidBox | FluidSphere | FluidCylinder, s: float) -> tuple[int, int]:
+    """(lattice points, host elements of the lattice that liquid/initial.py builds to cut them from)."""
+    if isinstance(block, FluidBox):
+        n = 1
+        for lo, hi in zip(block.min_m, block.max_m, strict=True):
+            n *= max(int(math.floor((hi - lo - s) / s + 0.5)) + 1, 1)
+        return n, n
+    if isinstance(block, FluidSphere):
+        k = int(math.ceil(block.radius_m / s)) + 1
+        return int(4.0 / 3.0 * math.pi * (block.radius_m / s) ** 3) + 1, (2 * k + 1) ** 3
+    k = int(math.ceil(block.radius_m / s)) + 1
+    nz = max(int(math.floor(block.height_m / s + 1e-9)), 1)
+    cols = int(math.pi * (block.radius_m / s) ** 2) + 1
+    return cols * nz, (2 * k) ** 2 + cols * nz
+
+
+def _rigid_area(rigid, scene: LoadedScene) -> float:
+    """Sampled area of one rigid, a plane clipped to the domain when it is axis-aligned."""
+    from hpcevap.geometry.sampling import analytic_area
+
+    if rigid.shape == "plane":
+        axis = [i for i, c in enumerate(rigid.normal) if c != 0.0]
+        if len(axis) == 1:
+            from hpcevap.geometry.shapes import plane_frame
+
+            _, u, v = plane_frame(rigid)
+            lo = scene.config.domain.origin_m
+            size = scene.config.domain.size_m
+            extent = []
+            for half, d in zip(rigid.half_size_m, (u, v), strict=True):
+                ax = max(range(3), key=lambda i: abs(d[i]))
+                c = rigid.point_m[ax]
+                a, b = max(c - half, lo[ax]), min(c + half, lo[ax] + size[ax])
+                extent.append(max(b - a, 0.0))
+            return extent[0] * extent[1]
+    return analytic_area(rigid, scene.directory)
+
+
+def scene_counts(scene: LoadedScene, stop_step: int | None = None, stop_time: float | None = None) -> Counts:
+    """Count cells, particles and texels from the scene's geometry, allocating nothing large."""
+    cfg = scene.config
+    cells, shape = 0, (0, 0, 0)
+    if cfg.air is not None:
+        h = cfg.air.cell_size_m
+        shape = tuple(max(1, int(round(s / h))) for s in cfg.domain.size_m)
+        cells = shape[0] * shape[1] * shape[2]
+    n0 = cap = 0
+    if cfg.liquid is not None:
+        lq = cfg.liquid
+        n0 = sum(_block_count(b, lq.particle_spacing_m)[0] for b in lq.blocks)
+        cap = max(int(math.ceil(n0 * lq.capacity_factor)), lq.min_capacity, 1)
+    n_rigid = boundary = 0
+    if cfg.rigid:
+        from hpcevap.geometry.rigids import rigid_spacing
+        from hpcevap.liquid.boundary_akinci2012 import layer_count
+
+        sr = rigid_spacing(scene)
+        n_rigid = int(sum(_rigid_area(r, scene) for r in cfg.rigid) / sr**2) + len(cfg.rigid)
+        if cfg.liquid is not None:
+            h = cfg.liquid.support_radius_factor * cfg.liquid.particle_spacing_m
+            boundary = n_rigid * layer_count(h, sr)
+    texels = 0
+    if cfg.surface is not None:
+        from hpcevap.geometry.rigids import rigid_spacing
+
+        default = cfg.surface.texel_size_m or 0.5 * rigid_spacing(scene)
+        for r in cfg.rigid:
+            if r.texture is not None:
+                t = r.texture.texel_size_m or default
+                texels += int(_rigid_area(r, scene) / t**2) + 1
+    t = cfg.time
+    steps = stop_step or t.steps or 0
+    end = stop_time or t.stop_time_s
+    if end is not None:
+        by_time = int(math.ceil(end / t.dt_s))
+        steps = min(steps, by_time) if steps else by_time
+    out = cfg.output
+    return Counts(
+        cells=cells,
+        grid_shape=shape,  # type: ignore[arg-type]
+        liquid_initial=n0,
+        liquid_capacity=cap,
+        rigid_particles=n_rigid,
+        boundary_particles=boundary,
+        texels=texels,
+        steps=steps,
+        diagnostics_records=steps // out.diagnostics_every_steps + 2,
+        field_snapshots=(steps // out.fields_every_steps + 1) if out.fields_every_steps else 0,
+    )
+
+
+def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float | None = None) -> Estimate:
+    """Device, host and output bytes of a scene (see the module docstring)."""
+    cfg = scene.config
+    c = scene_counts(scene, stop_step, stop_time)
+    dev: dict[str, int] = {}
+    if cfg.rigid:
+        dev["rigids"] = RIGID_PER_PARTICLE * c.rigid_particles
+    if cfg.liquid is not None:
+        dev["liquid"] = (
+            LIQUID_HASH_GRIDS * HASH_GRID_BYTES
+            + LIQUID_PER_SLOT * c.liquid_capacity
+            + LIQUID_PER_BOUNDARY * c.boundary_particles
+            + LIQUID_PER_RIGID * c.rigid_particles
+            + SYSTEM_OVERHEAD
+        )
+    if cfg.surface is not None:
+        dev["surface"] = SURFACE_PER_TEXEL * c.texels + SYSTEM_OVERHEAD
+    if cfg.air is not None:
+        dev["air"] = AIR_PER_CELL * c.cells + SYSTEM_OVERHEAD
+    if cfg.exchange is not None:
+        liquid_and_surface = cfg.liquid is not None and cfg.surface is not None
+        dev["exchange"] = (
+            EXCHANGE_PER_CELL * c.cells
+            + EXCHANGE_PER_SLOT * c.liquid_capacity
+            + EXCHANGE_PER_RIGID * c.rigid_particles
+            + EXCHANGE_PER_TEXEL * c.texels
+            + (HASH_GRID_BYTES if liquid_and_surface else 0)
+            + SYSTEM_OVERHEAD
+        )
+    lattice = 0
+    if cfg.liquid is not None:
+        lattice = sum(_block_count(b, cfg.liquid.particle_spacing_m)[1] for b in cfg.liquid.blocks)
+    host = (
+        32 * lattice
+        + HOST_PER_SLOT * c.liquid_capacity
+        + HOST_PER_BOUNDARY * c.boundary_particles
+        + HOST_PER_TEXEL * c.texels
+        + HOST_PER_CELL * c.cells
+    )
+    checkpoint = (
+        CHECKPOINT_PER_SLOT * c.liquid_capacity
+        + CHECKPOINT_PER_TEXEL * c.texels
+        + CHECKPOINT_PER_CELL * c.cells
+        + CHECKPOINT_PER_RIGID * c.rigid_particles
+        + 64 * 1024
+    )
+    per_cell = FIELDS_PER_CELL + (FIELDS_PER_CELL_EXCHANGE if cfg.exchange is not None else 0)
+    fields = 2 * per_cell * c.cells * c.field_snapshots  # each snapshot file, then the joined fields.nc
+    output = {
+        "checkpoint": 2 * checkpoint,  # the new one is written beside the old, then renamed
+        "fields": fields,
+        "diagnostics": DIAGNOSTICS_PER_RECORD * c.diagnostics_records + 64 * 1024,
+    }
+    return Estimate(c, dev, host, output)
+
+
+# -- what the device has -------------------------------------------------------------------------------
+
+
+def _host_available() -> int:
+    """Bytes a new allocation can take on the host: MemAvailable, capped by a cgroup memory limit."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError):
+            avail = 0
+    for limit_file, usage_file in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ):
+        try:
+            limit = Path(limit_file).read_text().strip()
+            if limit != "max" and int(limit) < 1 << 60:
+                used = int(Path(usage_file).read_text().strip())
+                avail = min(avail, max(int(limit) - used, 0))
+        except (OSError, ValueError):
+            continue
+    return avail
+
+
+def available_memory(device: str) -> tuple[int, int, str]:
+    """(free bytes, total bytes, what) of the memory the device's arrays live in."""
+    if device.startswith("cpu"):
+        free = _host_available()
+        try:
+            total = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError):
+            total = free
+        return free, total, "available host memory"
+    import warp as wp
+
+    d = wp.get_device(device)
+    return int(d.free_memory), int(d.total_memory), f"free memory of {d.alias} ({d.name})"
+
+
+def disk_free(path: Path) -> int:
+    """Free bytes on the file system that holds ``path`` (or its nearest existing parent)."""
+    import shutil
+
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return 1 << 62
+
+
+def check_fits(est: Estimate, device: str, *, file: str, out: Path | None = None) -> list[str]:
+    """Raise ``UserInputError`` (one line) when the arrays cannot fit the device; return warning lines when
+    they take more than ``WARN_FRACTION`` of it, or the outputs more than the free disk space under ``out``
+    (a warning only: the run may stop earlier, and it ends cleanly when the disk fills)."""
+    from hpcevap.errors import UserInputError
+
+    free, _, what = available_memory(device)
+    need = est.device_total
+    host_free = free if device.startswith("cpu") else _host_available()
+    host_need = est.host_total(device) - HOST_BASELINE  # the baseline is resident already
+    if need > free:
+        raise UserInputError(
+            f"needs about {fmt_bytes(need)} of device arrays ({est.largest()} the most), more than the "
+            f"{fmt_bytes(free)} {what} (--device {device}); turn down {est.knob()}",
+            file=file,
+            key="memory estimate",
+        )
+    if not device.startswith("cpu") and host_need > host_free:
+        raise UserInputError(
+            f"needs about {fmt_bytes(host_need)} of host memory to set up, more than the "
+            f"{fmt_bytes(host_free)} available; turn down {est.knob()}",
+            file=file,
+            key="memory estimate",
+        )
+    if device.startswith("cpu") and host_need > free:
+        raise UserInputError(
+            f"needs about {fmt_bytes(host_need)} of host memory (arrays and set-up), more than the "
+            f"{fmt_bytes(free)} {what}; turn down {est.knob()}",
+            file=file,
+            key="memory estimate",
+        )
+    warnings = []
+    frac = max(need, host_need if device.startswith("cpu") else 0) / max(free, 1)
+    if frac > WARN_FRACTION:
+        warnings.append(
+            f"warning: the scene needs about {fmt_bytes(max(need, host_need))}, {100 * frac:.0f} % of the "
+            f"{fmt_bytes(free)} {what}"
+        )
+    if out is not None and est.output_total > (space := disk_free(out)):
+        warnings.append(
+            f"warning: the outputs may reach {fmt_bytes(est.output_total)}, more than the "
+            f"{fmt_bytes(space)} free under {out}; see output.fields_every_steps"
+        )
+    return warnings
