@@ -1,7 +1,7 @@
 """Stability map (issue 11): a grid of small runs at the edges of the settings, each classified.
 
     python -m hpcevap.validation.stress --out DIR [--size small|full] [--device D] [--steps N]
-        [--timeout S] [--only FAMILY ...]
+        [--timeout S] [--only FAMILY ...] [--recheck]
 
 Each case is one ``hpcevap run`` in a subprocess (the user's path: the CLI, its exit status and stderr), with
 a wall-clock timeout, into ``DIR/runs/<case>``. Its outputs are then checked against the physics:
@@ -112,8 +112,10 @@ def cases(size: str = "full") -> list[Case]:
         out.append(
             Case("inflow humid_channel", "humid_channel", f"{v:g} m/s", [f"air.inflow.0.speed_m_s={v}"])
         )
-    for w in (0.0, 0.02, 0.2, 0.5, 0.9, 0.99):
-        out.append(Case("removal drop_notex", "drop_notex", f"w={w:g}",
+    # A particle that evaporated loses ~1e-6 of its weight in tens of steps: thresholds just below 1 make most
+    # of the drop light at once (forced merges, removal into the air); 0 switches the path off.
+    for w in (0.0, 0.02, 0.5, 0.99, 0.99999, 0.9999999):
+        out.append(Case("removal drop_notex", "drop_notex", f"w={w}",
                         [f"exchange.removal_weight={w}", "rigid.0.temperature_K=473.15"]))  # fmt: skip
     for t in (0.0005, 0.0015, 0.006, 0.025):
         out.append(Case("texel pool_box", "pool_box", f"{1000 * t:g} mm", [f"surface.texel_size_m={t}"]))
@@ -277,8 +279,15 @@ def run_case(case: Case, out_root: Path, *, device: str, steps: int, timeout: fl
     row["wall_s"] = time.monotonic() - t0
     row["exit"] = proc.returncode
     err = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
-    errors = [ln for ln in err if not ln.startswith("hpcevap: warning")]
-    row["stderr"] = err[-5:]
+    row["stderr"] = [ln for ln in err if not ln.startswith("hpcevap: warning")][:5]
+    row["stderr_lines"] = len(err)
+    row["traceback"] = "Traceback" in proc.stderr
+    return classify(row, run_dir, scene_path)
+
+
+def classify(row: dict, run_dir: Path, scene_path: Path) -> dict:
+    """Set ``cls`` and ``cause`` of a finished case from its exit status, stderr and outputs."""
+    errors = row["stderr"]
     status = None
     if (run_dir / "diagnostics.nc").is_file():
         import xarray as xr
@@ -286,11 +295,11 @@ def run_case(case: Case, out_root: Path, *, device: str, steps: int, timeout: fl
         with xr.open_dataset(run_dir / "diagnostics.nc") as ds:
             status = ds.attrs.get("status")
     row["status"] = status
-    if proc.returncode == 0:
+    if row["exit"] == 0:
         if errors:
             row.update(cls="crash", cause=f"exit 0 with stderr: {errors[0][:200]}")
             return row
-        checks = check_outputs(run_dir, scene_path, overrides)
+        checks = check_outputs(run_dir, scene_path, row["overrides"])
         row["values"] = checks["values"]
         failed = checks["failed"]
         if status != "complete":
@@ -302,18 +311,34 @@ def run_case(case: Case, out_root: Path, *, device: str, steps: int, timeout: fl
         else:
             row.update(cls="stable", cause="")
         return row
-    one_line = len(errors) == 1 and errors[0].startswith("hpcevap: ") and "Traceback" not in proc.stderr
-    if one_line and proc.returncode in (2, 3):
+    one_line = len(errors) == 1 and errors[0].startswith("hpcevap: ") and not row["traceback"]
+    if one_line and row["exit"] in (2, 3):
         row.update(cls="clear_abort", cause=errors[0][len("hpcevap: ") :][:300])
         if status == "complete":
-            row.update(cls="wrong_complete", cause=f"exit {proc.returncode} but status complete")
+            row.update(cls="wrong_complete", cause=f"exit {row['exit']} but status complete")
     else:
-        tail = errors[-1][:200] if errors else f"exit {proc.returncode} with nothing on stderr"
-        row.update(cls="crash", cause=f"exit {proc.returncode}: {tail}")
+        tail = errors[-1][:200] if errors else f"nothing on stderr ({row['stderr_lines']} warning lines)"
+        row.update(cls="crash", cause=f"exit {row['exit']}: {tail}")
     return row
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def recheck(out: Path) -> list[dict]:
+    """Classify the runs of an earlier ``stress`` under ``out`` again (after a change of the checks), without
+    running them; rewrites ``stress.json`` and the map."""
+    data = json.loads((out / "stress.json").read_text())
+    rows = [r if r["cls"] == "hang" else classify(r, out / "runs" / r["name"], SCENES / f"{r['scene']}.toml")
+            for r in data["cases"]]  # fmt: skip
+    data["cases"] = rows
+    (out / "stress.json").write_text(json.dumps(data, indent=1))
+    plot(rows, out / "stress_map.png", _title(data["device"], data["steps"]))
+    return rows
+
+
+def _title(device: str, steps: int) -> str:
+    return f"hpcevap stability map: {device}, {steps} steps per case, test resolutions"
+
+
+def plot(rows: list[dict], path: Path, title: str = "hpcevap stability map") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -339,7 +364,7 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set_ylim(len(families), 0)
     ax.set_yticks([i + 0.45 for i in range(len(families))], families, fontsize=8)
     ax.set_xticks([])
-    ax.set_title("hpcevap stability map", fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.legend(handles=[Patch(color=colours[c], label=c) for c in CLASSES], loc="upper center",
               bbox_to_anchor=(0.5, -0.02), ncol=3, fontsize=7, frameon=False)  # fmt: skip
     for side in ("top", "right", "bottom", "left"):
@@ -368,8 +393,12 @@ def stress(out: Path, *, size: str = "full", device: str = "cpu", steps: int | N
             json.dumps({"device": device, "steps": steps, "cases": rows}, indent=1)
         )
     if rows:
-        plot(rows, out / "stress_map.png")
+        plot(rows, out / "stress_map.png", _title(device, steps))
     return rows
+
+
+def _title(device: str, steps: int) -> str:
+    return f"hpcevap stability map: {device}, {steps} steps per case, test resolutions"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -384,9 +413,13 @@ def main(argv: list[str] | None = None) -> int:
         "--timeout", type=float, default=600.0, help="seconds per case before it counts as a hang"
     )
     ap.add_argument("--only", nargs="*", help="families whose name contains one of these words")
+    ap.add_argument("--recheck", action="store_true", help="classify the runs under --out again, run nothing")
     a = ap.parse_args(argv)
-    rows = stress(a.out, size=a.size, device=a.device, steps=a.steps, timeout=a.timeout, only=a.only,
-                  log=sys.stdout)  # fmt: skip
+    if a.recheck:
+        rows = recheck(a.out)
+    else:
+        rows = stress(a.out, size=a.size, device=a.device, steps=a.steps, timeout=a.timeout, only=a.only,
+                      log=sys.stdout)  # fmt: skip
     counts = {c: sum(r["cls"] == c for r in rows) for c in CLASSES}
     print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f"; map in {a.out / 'stress_map.png'}")
     return 1 if any(r["cls"] in FAILURES for r in rows) else 0
