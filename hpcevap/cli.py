@@ -149,6 +149,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
     setup_s = time.perf_counter() - t0
+    from hpcevap.estimate import fixed_dt_warning
+
+    if (dt_warning := fixed_dt_warning(model)) is not None and is_root():
+        print(f"hpcevap: {dt_warning}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     from hpcevap.simulation import EXIT_INCOMPLETE, Simulation
 

@@ -410,3 +410,23 @@ def check_fits(est: Estimate, device: str, *, file: str, out: Path | None = None
             f"{fmt_bytes(space)} free under {out}; see output.fields_every_steps"
         )
     return warnings
+
+
+def fixed_dt_warning(model) -> str | None:  # noqa: ANN001
+    """A warning line when ``time.adaptive = false`` and ``dt_s`` exceeds a system's stable step at the
+    start (the stability map: the liquid then explodes onto the domain box within tens of steps)."""
+    cfg = model.scene.config
+    if cfg.time.adaptive is not False:
+        return None
+    bounds = {s.name: b for s in model.systems if (b := s.max_stable_dt()) is not None}
+    if not bounds:
+        return None
+    name, bound = min(bounds.items(), key=lambda kv: kv[1])
+    dt = cfg.time.dt_s
+    if dt <= bound:
+        return None
+    return (
+        f"warning: time.dt_s = {dt:g} s is {dt / bound:.1f} x the {name}'s stable step {bound:.3g} s at the "
+        f"start and time.adaptive = false; above it the explicit scheme is unstable (set time.adaptive = "
+        f"true or time.dt_s <= {bound:.3g})"
+    )

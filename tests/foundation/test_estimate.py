@@ -143,3 +143,23 @@ def test_output_volume_counts_the_schedule(tmp_path: Path) -> None:
     assert b.output["fields"] - a.output["fields"] == 3 * per_snapshot
     warnings = estimate_mod.check_fits(b, "cpu", file="scene.toml", out=tmp_path)
     assert not any("outputs may reach" in w for w in warnings)
+
+
+def test_fixed_dt_above_the_stable_step_is_warned() -> None:
+    """The stability map's fixed-dt hydrostatic explodes from 4x the default dt (2.4x the start-up bound);
+    above the bound the run warns before it starts, at or below it, or with the adaptive dt, it does not."""
+    from hpcevap.estimate import fixed_dt_warning
+
+    path = SCENES / "hydrostatic.toml"
+    model = Model.from_scene(load_scene(path, ["time.dt_s=0.008", "time.adaptive=false"]), "cpu")
+    bound = model.liquid.max_stable_dt()
+    warning = fixed_dt_warning(model)
+    assert (
+        warning is not None
+        and f"{0.008 / bound:.1f} x the liquid's" in warning
+        and "time.adaptive" in warning
+    )
+    model = Model.from_scene(load_scene(path, [f"time.dt_s={0.9 * bound}", "time.adaptive=false"]), "cpu")
+    assert fixed_dt_warning(model) is None
+    model = Model.from_scene(load_scene(path, ["time.dt_s=0.008"]), "cpu")
+    assert fixed_dt_warning(model) is None
