@@ -8,8 +8,9 @@ texel area, the grid's round(size / h) cells), the bytes from per-element costs 
 Calibration (``tests/foundation/test_estimate.py`` re-measures it): the per-element costs below are the
 bytes each system allocates per particle, cell or texel, read off Warp's allocation tracker
 (``wp.ScopedMemoryTracker``: every Warp array plus the hash grids' native buffers) while the systems of
-humid_box, hydrostatic, drop_notex, pool_box, sca_logo_tex, drop and glass were built on the CPU at two
-resolutions each, fitted per system by least squares (warp 1.19). Host memory of the set-up (NumPy
+humid_box, humid_channel, hydrostatic, dam_break, drop_plate, drop_notex, drop, glass, pool_box and
+sca_logo_tex were built on the CPU (16 builds, most scenes at two resolutions), fitted per system by least
+squares (warp 1.19). Host memory of the set-up (NumPy
 temporaries: lattices, stencils, samples) was read with ``tracemalloc`` in the same builds.
 """
 
@@ -26,9 +27,8 @@ from hpcevap.config.liquid import FluidBox, FluidCylinder, FluidSphere
 WARN_FRACTION = 0.8
 """``hpcevap run`` warns when the estimate exceeds this fraction of the device's free memory."""
 
-HASH_GRID_DIM = 128
-HASH_GRID_BYTES = 2 * HASH_GRID_DIM**3 * 4
-"""A ``wp.HashGrid(128, 128, 128)``: cell_starts and cell_ends, one int32 per hash cell each (16 MiB)."""
+HASH_GRID_CELL_BYTES = 2 * 4
+"""A ``wp.HashGrid``: cell_starts and cell_ends, one int32 per hash cell each (16 MiB at 128^3)."""
 
 # Device bytes per element, by system (see the module docstring for how they were measured).
 RIGID_PER_PARTICLE = 52
@@ -253,6 +253,9 @@ def scene_counts(scene: LoadedScene, stop_step: int | None = None, stop_time: fl
 
 def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float | None = None) -> Estimate:
     """Device, host and output bytes of a scene (see the module docstring)."""
+    from hpcevap.liquid.system import GRID_DIM  # the exchange's texel grid has the same size
+
+    hash_grid = HASH_GRID_CELL_BYTES * GRID_DIM**3
     cfg = scene.config
     c = scene_counts(scene, stop_step, stop_time)
     dev: dict[str, int] = {}
@@ -260,7 +263,7 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
         dev["rigids"] = RIGID_PER_PARTICLE * c.rigid_particles
     if cfg.liquid is not None:
         dev["liquid"] = (
-            LIQUID_HASH_GRIDS * HASH_GRID_BYTES
+            LIQUID_HASH_GRIDS * hash_grid
             + LIQUID_PER_SLOT * c.liquid_capacity
             + LIQUID_PER_BOUNDARY * c.boundary_particles
             + LIQUID_PER_RIGID * c.rigid_particles
@@ -277,7 +280,7 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
             + EXCHANGE_PER_SLOT * c.liquid_capacity
             + EXCHANGE_PER_RIGID * c.rigid_particles
             + EXCHANGE_PER_TEXEL * c.texels
-            + (HASH_GRID_BYTES if liquid_and_surface else 0)
+            + (hash_grid if liquid_and_surface else 0)
             + SYSTEM_OVERHEAD
         )
     lattice = 0
