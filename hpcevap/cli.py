@@ -55,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser(
         "info", help="devices, versions, kernel cache", description="Devices, versions, kernel cache."
     )
+    sub.add_parser("stress", help="stability map (hpcevap stress --help)", add_help=False)
     return p
 
 
@@ -202,6 +203,11 @@ class _Tee:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["stress"]:  # its own options: hpcevap/validation/stress.py
+        from hpcevap.validation.stress import main as stress_main
+
+        return stress_main(argv[1:])
     try:
         args = _parser().parse_args(argv)
         return {"run": cmd_run, "validate": cmd_validate, "info": cmd_info}[args.command](args)

@@ -1,7 +1,9 @@
 """Stability map (issue 11): a grid of small runs at the edges of the settings, each classified.
 
-    python -m hpcevap.validation.stress --out DIR [--size small|full] [--device D] [--steps N]
+    hpcevap stress --out DIR [--size small|full] [--device D] [--steps N]
         [--timeout S] [--only FAMILY ...] [--recheck]
+
+(also ``python -m hpcevap.validation.stress``).
 
 Each case is one ``hpcevap run`` in a subprocess (the user's path: the CLI, its exit status and stderr), with
 a wall-clock timeout, into ``DIR/runs/<case>``. Its outputs are then checked against the physics:
@@ -402,7 +404,7 @@ def _title(device: str, steps: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="hpcevap stress", description=__doc__.split("\n")[0])
     ap.add_argument(
         "--out", type=Path, required=True, help="directory for runs/, stress.json, stress_map.png"
     )
