@@ -378,29 +378,36 @@ def plot(rows: list[dict], path: Path, title: str = "hpcevap stability map") -> 
 
 def stress(out: Path, *, size: str = "full", device: str = "cpu", steps: int | None = None,
            timeout: float = 600.0, only: list[str] | None = None, log=None) -> list[dict]:  # fmt: skip  # noqa: ANN001
-    """Run the grid, write ``stress.json`` and ``stress_map.png`` under ``out``, return the rows."""
+    """Run the grid, write ``stress.json`` and ``stress_map.png`` under ``out``, return the rows run. With
+    ``only``, the rows of other cases already in ``out/stress.json`` (same device and steps) are kept, so a
+    map can be run in parts."""
     out.mkdir(parents=True, exist_ok=True)
     steps = steps if steps is not None else (12 if size == "small" else 200)
-    todo = [c for c in cases(size) if not only or any(o in c.family for o in only)]
-    rows = []
+    grid = cases(size)
+    todo = [c for c in grid if not only or any(o in c.family for o in only)]
+    earlier: dict[str, dict] = {}
+    if only and (out / "stress.json").is_file():
+        data = json.loads((out / "stress.json").read_text())
+        if data.get("device") == device and data.get("steps") == steps:
+            earlier = {r["name"]: r for r in data["cases"]}
+    order = {c.name: i for i, c in enumerate(grid)}
+    done: dict[str, dict] = {}
+    every: list[dict] = []
     for case in todo:
         row = run_case(case, out, device=device, steps=steps, timeout=timeout)
-        rows.append(row)
+        done[case.name] = row
         if log is not None:
             line = (
                 f"{row['cls']:>14}  {case.family:<22} {case.label:<10} {row['wall_s']:6.1f} s  {row['cause']}"
             )
             print(line, file=log, flush=True)
+        every = sorted({**earlier, **done}.values(), key=lambda r: order.get(r["name"], len(order)))
         (out / "stress.json").write_text(
-            json.dumps({"device": device, "steps": steps, "cases": rows}, indent=1)
+            json.dumps({"device": device, "steps": steps, "cases": every}, indent=1)
         )
-    if rows:
-        plot(rows, out / "stress_map.png", _title(device, steps))
-    return rows
-
-
-def _title(device: str, steps: int) -> str:
-    return f"hpcevap stability map: {device}, {steps} steps per case, test resolutions"
+    if every:
+        plot(every, out / "stress_map.png", _title(device, steps))
+    return list(done.values())
 
 
 def main(argv: list[str] | None = None) -> int:
