@@ -87,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     from hpcevap.render.command import add_parser as add_render_parser
 
     add_render_parser(sub)
+    sub.add_parser("stress", help="stability map (hpcevap stress --help)", add_help=False)
     return p
 
 
@@ -105,6 +106,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, args.overrides)
     systems = [n for n in ("air", "liquid", "surface", "exchange") if getattr(scene.config, n) is not None]
     print(f"{args.scene}: valid scene {scene.config.name!r} with {', '.join(systems) or 'no systems'}")
+    from hpcevap.estimate import estimate
+
+    print("\n".join(estimate(scene).lines()))
     return 0
 
 
@@ -211,6 +215,12 @@ def cmd_run(args: argparse.Namespace, early: _EarlySignals | None = None) -> int
 
     device = resolve_device(args.device)
     out = args.out if args.out is not None else default_out(scene)
+    from hpcevap.estimate import check_fits, estimate
+
+    est = estimate(scene, args.steps, args.stop_time)
+    for warning in check_fits(est, device, file=str(args.scene), out=out):  # refuses before allocating
+        if is_root():
+            print(f"hpcevap: {warning}", file=sys.stderr)
     rundir = RunDirectory.acquire(out)  # locked before anything is written, released however this ends
     try:
         _prepare_out(rundir, scene, resume=args.resume, overwrite=args.overwrite)
@@ -251,7 +261,12 @@ def execute_run(
     t0 = time.perf_counter()
     model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
     setup_s = time.perf_counter() - t0
+    from hpcevap.estimate import estimate, fixed_dt_warning
     from hpcevap.simulation import Simulation
+
+    dt_warning = fixed_dt_warning(model)
+    if dt_warning is not None and is_root():
+        print(f"hpcevap: {dt_warning}", file=sys.stderr)
 
     tee = _Tee(sys.stdout if talk else None)
     try:
@@ -260,6 +275,9 @@ def execute_run(
         tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
         tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
         tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
+        if dt_warning is not None:
+            tee.write(f"warning: {dt_warning}\n")
+        tee.write("".join(f"{line}\n" for line in estimate(scene, stop_step, stop_time).lines()))
         sim = Simulation(
             model,
             out,
@@ -371,6 +389,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None, early: _EarlySignals) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["stress"]:  # its own options: hpcevap/validation/stress.py
+        from hpcevap.validation.stress import main as stress_main
+
+        return stress_main(argv[1:])
     try:
         args = _parser().parse_args(argv)
         if args.command == "run":
