@@ -55,8 +55,9 @@ def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, device: str,
     columns = set(rec["phase_ms_median"])
     its = rec["iterations"]
     assert 1 <= its["pressure_pcg"]["max"] <= 300  # converged within pcg_max_iterations
-    if name == "humid_box":  # air only: nothing in the particle or coupling columns
-        assert columns == {"Grid"} and rec["paper"] is None and rec["speedup"] is None
+    if name == "humid_box":  # air only: nothing in the particle, neighbour or heat columns (the bulk
+        # condensation of the air's vapour, hpcevap/air/saturation_adjustment.py, is Eva)
+        assert columns == {"Grid", "Eva"} and rec["paper"] is None and rec["speedup"] is None
     else:
         assert columns == set(benchmark.COLUMNS) and 1 <= its["pcisph"]["min"]
         assert rec["speedup"] == pytest.approx(92.0 / rec["step_ms_median"])

@@ -47,7 +47,9 @@ def _status(out: Path) -> str:
 
 
 def _one_line(err: str) -> str:
-    lines = err.strip().splitlines()
+    """The one error line; the up-front warnings of hpcevap/estimate.py (e.g. outputs larger than the free
+    disk) may come before it."""
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("hpcevap: warning:")]
     assert len(lines) == 1, err
     return lines[0]
 

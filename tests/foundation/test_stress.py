@@ -13,7 +13,6 @@ import shutil
 from pathlib import Path
 
 import h5py
-import netCDF4
 import numpy as np
 import pytest
 
@@ -33,8 +32,6 @@ KNOWN_OPEN = {
     "dt_hydrostatic_fixed__8x": "issue 9 item 5: with time.adaptive = false above the SPH bound the liquid "
     "explodes, the safeguard clamps it onto the domain box and the run ends 'complete'; the runtime monitors "
     "must stop it (exit 3)",
-    "pool_pool_box__90_degC": "issue 9 item 5: no condensation in the bulk air, RH ~4.7 after 12 steps; the "
-    "fog (saturation adjustment) of issue 9 must keep RH <= 1",
 }
 """Cases the map shows failing today, each for a bug owned elsewhere. Remove an entry when its fix lands:
 the case must then classify as stable or clear_abort, and an entry whose case passes fails this test."""
@@ -96,18 +93,19 @@ def test_checks_see_nan_budget_humidity_and_temperature(small_map, tmp_path: Pat
     run, case = _copy_run(small_map, AIR, tmp_path)
     assert _check(run, case) == {}
     diag = run / "diagnostics.nc"
-    with netCDF4.Dataset(diag, "r+") as ds:
+    # edited through h5py: netCDF-C refuses append mode on a file built in memory (docs/outputs.md)
+    with h5py.File(diag, "r+") as ds:
         ds["mean_air_temperature"][-1] = np.nan
     assert "nan" in _check(run, case)
-    with netCDF4.Dataset(diag, "r+") as ds:
+    with h5py.File(diag, "r+") as ds:
         ds["mean_air_temperature"][-1] = 293.15
         ds["mass_error"][-1] = 1e-6 * float(ds["total_water_mass"][-1])
     assert set(_check(run, case)) == {"budget"}
-    with netCDF4.Dataset(diag, "r+") as ds:
+    with h5py.File(diag, "r+") as ds:
         ds["mass_error"][-1] = 0.0
         ds["relative_humidity_max"][-1] = 1.5
     assert set(_check(run, case)) == {"humidity"}
-    with netCDF4.Dataset(diag, "r+") as ds:
+    with h5py.File(diag, "r+") as ds:
         ds["relative_humidity_max"][-1] = 0.9
     with h5py.File(run / "checkpoint.h5", "r+") as f:
         t = f["systems/air/cell_temperature"]
