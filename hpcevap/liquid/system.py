@@ -27,6 +27,7 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
+from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -36,7 +37,9 @@ SAFEGUARD_CLEARANCE = 0.05
 """The safeguard puts a particle this many spacings outside the rigid it was found in."""
 
 GRID_DIM = 128
-"""Hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain)."""
+"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain).
+A domain fewer than GRID_DIM cells across gets just enough to cover it: every build clears all cells, and
+on the CPU clearing 128^3 of them cost more than the search of a small scene."""
 
 
 class LiquidSystem(System):
@@ -64,6 +67,10 @@ class LiquidSystem(System):
         "liquid_kinetic_energy": {"units": "J", "long_name": "kinetic energy of the liquid"},
         "liquid_surface_area": {"units": "m2", "long_name": "liquid-air surface area (Orthmann 2013)"},
         "front_position": {"units": "m", "long_name": "liquid front position from the wall behind it"},
+        "neighbour_overflows": {
+            "units": "1",
+            "long_name": "neighbours left out of full neighbour lists since the previous record",
+        },
     }
 
     def __init__(self, scene: LoadedScene, launcher: KernelLauncher, rigids: Any | None = None) -> None:
@@ -121,10 +128,16 @@ class LiquidSystem(System):
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
         """PCISPH loop condition (``wp.capture_while``)"""
-        self.grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
+        dims = [min(GRID_DIM, int(np.ceil(size / h)) + 1) for size in dom.size_m]
+        self.grid = wp.HashGrid(*dims, device=dev)
         self.grid.build(self.particle_x, h)
 
         self._setup_rigids(rigids, scene)
+        rigid_spacing = rigids.spacing_m if self.rigid_count else None
+        self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
+        """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
+        self.neighbour_overflows = wp.zeros(1, dtype=wp.int32, device=dev)
+        """neighbours left out of full lists since the last record"""
         self.params = SphParams()
         self.params.h = h
         self.params.rest_density = cfg.rest_density_kg_m3
@@ -254,11 +267,11 @@ class LiquidSystem(System):
             surface_area_kernel,
             n,
             [
-                self.grid.id,
+                self.neighbours,
+                self.rigid_count,
                 self.particle_x,
                 self.particle_mass,
                 self.particle_active,
-                self.rigid_grid.id,
                 self.rigid_x,
                 self.rigid_volume,
                 p,
@@ -293,7 +306,7 @@ class LiquidSystem(System):
         self.grid.build(self.particle_x, self.support_radius)
         self.launcher.launch(
             "liquid.neighbours",
-            pcisph.density_kernel,
+            build_density_kernel,
             self.capacity,
             [
                 self.grid.id,
@@ -304,6 +317,8 @@ class LiquidSystem(System):
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
+                self.neighbours,
+                self.neighbour_overflows,
                 self.particle_density,
             ],
         )
@@ -314,13 +329,12 @@ class LiquidSystem(System):
             nonpressure_accel_kernel,
             self.capacity,
             [
-                self.grid.id,
+                self.neighbours,
                 self.particle_x,
                 self.particle_v,
                 self.particle_mass,
                 self.particle_density,
                 self.particle_active,
-                self.boundary_grid.id,
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
@@ -421,6 +435,7 @@ class LiquidSystem(System):
             "pressure_iterations_mean": float(state[pcisph.TALLY_SUM]) / steps if steps else float(state[0]),
             "pressure_iterations_max": float(state[pcisph.TALLY_MAX]) if steps else float(state[0]),
             "boundary_corrections": float(self.corrections.numpy()[0]),
+            "neighbour_overflows": float(self.neighbour_overflows.numpy()[0]),
             "liquid_kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
             "liquid_surface_area": float(np.sum(self.particle_area.numpy()[act], dtype=np.float64)),
         }
@@ -434,6 +449,7 @@ class LiquidSystem(System):
         state[pcisph.TALLY_SUM : pcisph.DT_TALLY_MAX] = 0
         self.solver_state.assign(state)
         self.corrections.zero_()
+        self.neighbour_overflows.zero_()
 
     def heat_content(self) -> float:
         """sum m_i C_i T_i over liquid and non-fixed rigid particles [J], float64 (conservation checks)."""

@@ -1,0 +1,142 @@
+"""Per-step neighbour lists of the liquid (Algorithm 1 line 3), shared by every neighbour pass of a step.
+
+A hash-grid query visits 27 cells and tests every particle in them (about 2.5x the neighbours inside the
+support); on Warp's CPU back end, which runs a kernel on one thread, that search was most of each pass, and
+PCISPH ran it twice per iteration. The lists are built once per step, right after the hash grid, from the
+positions x of this step: the liquid neighbours j (active, |x_i - x_j| < h, i itself included) and the
+boundary particles b (|x_i - x_b| < h) of each active particle i. The density (paper Eq. 6) is computed in
+the same pass. Every later pass of the step (heat, non-pressure forces, PCISPH iterations, surface area)
+reads the lists. PCISPH evaluates its densities at predicted positions with this step's neighbours, as the
+grid query did before (a pair that enters the support within one step contributes W(r ~ h) ~ 0).
+
+Storage is fixed at set-up (no allocation inside a step, one CUDA graph): ``max_liquid`` and
+``max_boundary`` slots per particle, laid out slot-major (index[k * capacity + i]) so that consecutive GPU
+threads read consecutive addresses. The maxima are ``NEIGHBOUR_HEADROOM`` times the lattice count inside
+the support (``lattice_neighbours``): a liquid compressed by more than that does not occur at PCISPH's
+~1 % compression. A neighbour that does not fit is left out of the lists (it still counts in the density of
+this pass) and counted in ``overflow``, written as the diagnostic ``neighbour_overflows``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from hpcevap.liquid.kernels import SphParams, cubic_w
+
+NEIGHBOUR_HEADROOM = 1.6
+"""List slots per particle over the lattice count inside the support (compression, disorder)."""
+
+
+def lattice_neighbours(spacing: float, h: float) -> int:
+    """Points of a cubic lattice of ``spacing`` within distance < h of a lattice point (itself included)."""
+    n = int(math.ceil(h / spacing)) + 1
+    r = np.arange(-n, n + 1) * spacing
+    x = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    return int(np.count_nonzero(np.linalg.norm(x, axis=1) < h))
+
+
+@wp.struct
+class NeighbourLists:
+    """Fixed-capacity neighbour lists of one step (module docstring)."""
+
+    liquid_count: wp.array(dtype=wp.int32)
+    """liquid neighbours stored for particle i (i itself included)"""
+    liquid_index: wp.array(dtype=wp.int32)
+    """liquid neighbour k of i at [k * capacity + i]"""
+    boundary_count: wp.array(dtype=wp.int32)
+    boundary_index: wp.array(dtype=wp.int32)
+    """boundary particle k of i at [k * capacity + i] (an index into the layered boundary; the first
+    ``rigid_count`` of those are the rigid surface samples)"""
+    capacity: int
+    max_liquid: int
+    max_boundary: int
+
+
+def make_lists(
+    capacity: int, spacing: float, rigid_spacing: float | None, h: float, device: wp.context.Device
+) -> NeighbourLists:
+    """Lists for ``capacity`` particles of ``spacing`` with support h; no boundary slots without rigids."""
+    max_liquid = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(spacing, h))
+    max_boundary = 0
+    if rigid_spacing:
+        max_boundary = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(rigid_spacing, h))
+    nl = NeighbourLists()
+    nl.liquid_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.liquid_index = wp.zeros(capacity * max_liquid, dtype=wp.int32, device=device)
+    nl.boundary_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.boundary_index = wp.zeros(max(capacity * max_boundary, 1), dtype=wp.int32, device=device)
+    nl.capacity = capacity
+    nl.max_liquid = max_liquid
+    nl.max_boundary = max_boundary
+    return nl
+
+
+@wp.func
+def liquid_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    return nl.liquid_index[k * nl.capacity + i]
+
+
+@wp.func
+def boundary_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    return nl.boundary_index[k * nl.capacity + i]
+
+
+@wp.kernel
+def build_density_kernel(
+    grid: wp.uint64,
+    particle_x: wp.array(dtype=wp.vec3),
+    particle_mass: wp.array(dtype=wp.float64),
+    particle_active: wp.array(dtype=wp.int32),
+    boundary_grid: wp.uint64,
+    boundary_x: wp.array(dtype=wp.vec3),
+    boundary_psi: wp.array(dtype=float),
+    params: SphParams,
+    nl: NeighbourLists,
+    overflow: wp.array(dtype=wp.int32),
+    particle_density: wp.array(dtype=float),
+):
+    """Lists of this step and rho_i = sum_j m_j W_ij + sum_b psi_b W_ib (paper Eq. 6, Akinci 2012)."""
+    i = wp.tid()
+    if particle_active[i] == 0:
+        nl.liquid_count[i] = 0
+        nl.boundary_count[i] = 0
+        particle_density[i] = params.rest_density
+        return
+    h = params.h
+    xi = particle_x[i]
+    rho = wp.float32(0.0)
+    c = wp.int32(0)
+    lost = wp.int32(0)
+    q = wp.hash_grid_query(grid, xi, h)
+    j = wp.int32(0)
+    while wp.hash_grid_query_next(q, j):
+        if particle_active[j] != 0:
+            r = wp.length(xi - particle_x[j])
+            if r < h:
+                rho += float(particle_mass[j]) * cubic_w(r, h)
+                if c < nl.max_liquid:
+                    nl.liquid_index[c * nl.capacity + i] = j
+                    c += 1
+                else:
+                    lost += 1
+    nl.liquid_count[i] = c
+    cb = wp.int32(0)
+    if params.has_rigid != 0:
+        q = wp.hash_grid_query(boundary_grid, xi, h)
+        b = wp.int32(0)
+        while wp.hash_grid_query_next(q, b):
+            r = wp.length(xi - boundary_x[b])
+            if r < h:
+                rho += boundary_psi[b] * cubic_w(r, h)
+                if cb < nl.max_boundary:
+                    nl.boundary_index[cb * nl.capacity + i] = b
+                    cb += 1
+                else:
+                    lost += 1
+    nl.boundary_count[i] = cb
+    if lost > 0:
+        wp.atomic_add(overflow, 0, lost)
+    particle_density[i] = rho
