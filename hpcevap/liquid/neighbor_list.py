@@ -1,13 +1,16 @@
 """Per-step neighbour lists of the liquid (Algorithm 1 line 3), shared by every neighbour pass of a step.
 
-A hash-grid query visits 27 cells and tests every particle in them (about 2.5x the neighbours inside the
-support); on Warp's CPU back end, which runs a kernel on one thread, that search was most of each pass, and
-PCISPH ran it twice per iteration. The lists are built once per step, right after the hash grid, from the
-positions x of this step: the liquid neighbours j (active, |x_i - x_j| < h, i itself included) and the
-boundary particles b (|x_i - x_b| < h) of each active particle i. The density (paper Eq. 6) is computed in
-the same pass. Every later pass of the step (heat, non-pressure forces, PCISPH iterations, surface area)
-reads the lists. PCISPH evaluates its densities at predicted positions with this step's neighbours, as the
-grid query did before (a pair that enters the support within one step contributes W(r ~ h) ~ 0).
+A hash-grid query visits 27 cells h wide and tests every particle in them (6.4x the support's volume); on
+Warp's CPU back end, which runs a kernel on one thread, that search was most of each pass, and PCISPH ran it
+twice per iteration. The lists are built once per step, right after the hash grid, from the positions x of
+this step: the liquid neighbours j (active, |x_i - x_j| < h, i itself included) and the boundary particles
+b (|x_i - x_b| < h) of each active particle i. The density (paper Eq. 6) is computed in the same pass, and
+with it the kernel gradients at x that PCISPH's pressure acceleration (every iteration) and the surface area
+reuse: m_j grad W_ij per list slot and, per particle, their sum and the boundary's sum of psi_b grad W_ib
+(Akinci 2012's mirrored boundary pressure needs only that sum). Every later pass of the step (heat,
+non-pressure forces, PCISPH iterations, surface area) reads the lists. PCISPH evaluates its densities at
+predicted positions with this step's neighbours, as the grid query did before (a pair that enters the
+support within one step contributes W(r ~ h) ~ 0).
 
 Storage is fixed at set-up (no allocation inside a step, one CUDA graph): ``max_liquid`` and
 ``max_boundary`` slots per particle, laid out slot-major (index[k * capacity + i]) so that consecutive GPU
@@ -24,7 +27,7 @@ import math
 import numpy as np
 import warp as wp
 
-from hpcevap.liquid.kernels import SphParams, cubic_w
+from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 
 NEIGHBOUR_HEADROOM = 1.6
 """List slots per particle over the lattice count inside the support (compression, disorder)."""
@@ -46,6 +49,12 @@ class NeighbourLists:
     """liquid neighbours stored for particle i (i itself included)"""
     liquid_index: wp.array(dtype=wp.int32)
     """liquid neighbour k of i at [k * capacity + i]"""
+    liquid_grad: wp.array(dtype=wp.vec3)
+    """m_j grad_i W(x_i - x_j) of that neighbour at this step's positions [kg m-4]"""
+    grad_sum: wp.array(dtype=wp.vec3)
+    """sum over the stored liquid neighbours of m_j grad_i W_ij [kg m-4]"""
+    boundary_grad_sum: wp.array(dtype=wp.vec3)
+    """sum over the stored boundary neighbours of psi_b grad_i W_ib [kg m-4]"""
     boundary_count: wp.array(dtype=wp.int32)
     boundary_index: wp.array(dtype=wp.int32)
     """boundary particle k of i at [k * capacity + i] (an index into the layered boundary; the first
@@ -66,6 +75,9 @@ def make_lists(
     nl = NeighbourLists()
     nl.liquid_count = wp.zeros(capacity, dtype=wp.int32, device=device)
     nl.liquid_index = wp.zeros(capacity * max_liquid, dtype=wp.int32, device=device)
+    nl.liquid_grad = wp.zeros(capacity * max_liquid, dtype=wp.vec3, device=device)
+    nl.grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
+    nl.boundary_grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
     nl.boundary_count = wp.zeros(capacity, dtype=wp.int32, device=device)
     nl.boundary_index = wp.zeros(max(capacity * max_boundary, 1), dtype=wp.int32, device=device)
     nl.capacity = capacity
@@ -103,40 +115,53 @@ def build_density_kernel(
     if particle_active[i] == 0:
         nl.liquid_count[i] = 0
         nl.boundary_count[i] = 0
+        nl.grad_sum[i] = wp.vec3(0.0)
+        nl.boundary_grad_sum[i] = wp.vec3(0.0)
         particle_density[i] = params.rest_density
         return
     h = params.h
     xi = particle_x[i]
     rho = wp.float32(0.0)
+    gsum = wp.vec3(0.0)
     c = wp.int32(0)
     lost = wp.int32(0)
     q = wp.hash_grid_query(grid, xi, h)
     j = wp.int32(0)
     while wp.hash_grid_query_next(q, j):
         if particle_active[j] != 0:
-            r = wp.length(xi - particle_x[j])
+            xij = xi - particle_x[j]
+            r = wp.length(xij)
             if r < h:
-                rho += float(particle_mass[j]) * cubic_w(r, h)
+                m_j = float(particle_mass[j])
+                rho += m_j * cubic_w(r, h)
                 if c < nl.max_liquid:
+                    grad = m_j * cubic_grad(xij, r, h)
                     nl.liquid_index[c * nl.capacity + i] = j
+                    nl.liquid_grad[c * nl.capacity + i] = grad
+                    gsum += grad
                     c += 1
                 else:
                     lost += 1
     nl.liquid_count[i] = c
+    nl.grad_sum[i] = gsum
+    bsum = wp.vec3(0.0)
     cb = wp.int32(0)
     if params.has_rigid != 0:
         q = wp.hash_grid_query(boundary_grid, xi, h)
         b = wp.int32(0)
         while wp.hash_grid_query_next(q, b):
-            r = wp.length(xi - boundary_x[b])
+            xib = xi - boundary_x[b]
+            r = wp.length(xib)
             if r < h:
                 rho += boundary_psi[b] * cubic_w(r, h)
                 if cb < nl.max_boundary:
                     nl.boundary_index[cb * nl.capacity + i] = b
+                    bsum += boundary_psi[b] * cubic_grad(xib, r, h)
                     cb += 1
                 else:
                     lost += 1
     nl.boundary_count[i] = cb
+    nl.boundary_grad_sum[i] = bsum
     if lost > 0:
         wp.atomic_add(overflow, 0, lost)
     particle_density[i] = rho

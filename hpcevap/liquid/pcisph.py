@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
-from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_grad, cubic_w
+from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w
 from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour, liquid_neighbour
 
 if TYPE_CHECKING:
@@ -111,11 +111,8 @@ def pcisph_pressure_accel_kernel(
     particle_x: wp.array(dtype=wp.vec3),
     particle_v: wp.array(dtype=wp.vec3),
     particle_accel: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
     particle_pressure: wp.array(dtype=float),
-    boundary_x: wp.array(dtype=wp.vec3),
-    boundary_psi: wp.array(dtype=float),
     nl: NeighbourLists,
     params: SphParams,
     dt: float,
@@ -124,9 +121,10 @@ def pcisph_pressure_accel_kernel(
     particle_x_pred: wp.array(dtype=wp.vec3),
 ):
     """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b 2 p_i / rho0^2 grad W_ib (symmetric:
-    momentum-conserving between liquid particles, Akinci 2012 with p_b = p_i), then the prediction
-    x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)) where the next move (symplectic Euler) puts it:
-    one pass, as x*_i needs only particle i's new acceleration."""
+    momentum-conserving between liquid particles, Akinci 2012 with p_b = p_i), with the gradients at x of
+    the neighbour lists: -p_i / rho0^2 (sum_j m_j grad W_ij + 2 sum_b psi_b grad W_ib) - sum_j p_j / rho0^2
+    m_j grad W_ij. Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the
+    next move (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration."""
     i = wp.tid()
     if solver_state[CONVERGED] != 0:
         return
@@ -135,23 +133,12 @@ def pcisph_pressure_accel_kernel(
         particle_pressure_accel[i] = wp.vec3(0.0)
         particle_x_pred[i] = xi
         return
-    h = params.h
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
     dpi = particle_pressure[i] * inv_rho2
-    a = wp.vec3(0.0)
+    a = -dpi * (nl.grad_sum[i] + 2.0 * nl.boundary_grad_sum[i])
     for k in range(nl.liquid_count[i]):
-        j = liquid_neighbour(nl, i, k)
-        if j != i:
-            xij = xi - particle_x[j]
-            a -= (
-                float(particle_mass[j])
-                * (dpi + particle_pressure[j] * inv_rho2)
-                * cubic_grad(xij, wp.length(xij), h)
-            )
-    for k in range(nl.boundary_count[i]):
-        b = boundary_neighbour(nl, i, k)
-        xib = xi - boundary_x[b]
-        a -= boundary_psi[b] * (dpi + dpi) * cubic_grad(xib, wp.length(xib), h)
+        s = k * nl.capacity + i
+        a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
     particle_pressure_accel[i] = a
     particle_x_pred[i] = xi + dt * (particle_v[i] + dt * (particle_accel[i] + a))
 
@@ -165,7 +152,8 @@ def pcisph_check_kernel(
     solver_error: wp.array(dtype=float),
     not_done: wp.array(dtype=wp.int32),
 ):
-    """One thread: count the iteration, set the converged flag, reset the accumulators."""
+    """One thread: count the iteration, set the converged flag, reset the accumulators; on the last
+    iteration add the step's iterations to the per-record statistics."""
     if solver_state[CONVERGED] != 0:
         not_done[0] = 0
         return
@@ -178,19 +166,14 @@ def pcisph_check_kernel(
     not_done[0] = 1
     if solver_state[CONVERGED] != 0 or solver_state[ITERATIONS] >= max_iterations:
         not_done[0] = 0
+        n = solver_state[ITERATIONS]
+        solver_state[TALLY_SUM] = solver_state[TALLY_SUM] + n
+        solver_state[TALLY_MAX] = wp.max(solver_state[TALLY_MAX], n)
+        solver_state[TALLY_STEPS] = solver_state[TALLY_STEPS] + 1
+        solver_state[DT_TALLY_MAX] = wp.max(solver_state[DT_TALLY_MAX], n)
     solver_error[SUM] = 0.0
     solver_error[COUNT] = 0.0
     solver_error[MAX] = 0.0
-
-
-@wp.kernel
-def pcisph_tally_kernel(solver_state: wp.array(dtype=wp.int32)):
-    """One thread: add this step's iterations to the per-record statistics."""
-    n = solver_state[ITERATIONS]
-    solver_state[TALLY_SUM] = solver_state[TALLY_SUM] + n
-    solver_state[TALLY_MAX] = wp.max(solver_state[TALLY_MAX], n)
-    solver_state[TALLY_STEPS] = solver_state[TALLY_STEPS] + 1
-    solver_state[DT_TALLY_MAX] = wp.max(solver_state[DT_TALLY_MAX], n)
 
 
 def solve(liq: LiquidSystem, dt: float) -> None:
@@ -206,11 +189,8 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.particle_x,
         liq.particle_v,
         liq.particle_accel,
-        liq.particle_mass,
         liq.particle_active,
         liq.particle_pressure,
-        liq.boundary_x,
-        liq.boundary_psi,
         liq.neighbours,
         p,
         dt,
@@ -247,4 +227,3 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
 
     wp.capture_while(liq.solver_not_done, iteration)
-    L.launch("liquid.pressure", pcisph_tally_kernel, 1, [liq.solver_state])

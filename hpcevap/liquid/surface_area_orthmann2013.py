@@ -22,7 +22,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_grad
-from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour, liquid_neighbour
+from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour
 
 
 def flat_surface_alpha(spacing: float, h: float, volume: float) -> float:
@@ -60,14 +60,9 @@ def surface_area_kernel(
         return
     h = params.h
     xi = particle_x[i]
-    g = wp.vec3(0.0)
-    neighbours = wp.int32(0)
-    for k in range(nl.liquid_count[i]):  # this step's lists; rigid surface samples are b < rigid_count
-        j = liquid_neighbour(nl, i, k)
-        if j != i:
-            xij = xi - particle_x[j]
-            g += (float(particle_mass[j]) / params.rest_density) * cubic_grad(xij, wp.length(xij), h)
-            neighbours += 1
+    # liquid part from this step's lists: sum_j (m_j / rho0) grad W_ij; i is its own neighbour (r = 0)
+    g = nl.grad_sum[i] / params.rest_density
+    neighbours = nl.liquid_count[i] - 1
     for k in range(nl.boundary_count[i]):
         b = boundary_neighbour(nl, i, k)
         if b < rigid_count:

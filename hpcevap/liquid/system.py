@@ -38,8 +38,13 @@ SAFEGUARD_CLEARANCE = 0.05
 
 GRID_DIM = 128
 """Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain).
-A domain fewer than GRID_DIM cells across gets just enough to cover it: every build clears all cells, and
-on the CPU clearing 128^3 of them cost more than the search of a small scene."""
+A domain fewer than GRID_DIM cells across gets just enough to cover it and a support beyond each side (the
+boundary's inner layers): every build clears all cells, and on the CPU clearing 128^3 of them, and missing
+the cache on each query's cell lookups, cost more than the search of a small scene."""
+
+CELLS_PER_SUPPORT = 1
+"""Hash grid cells are h / CELLS_PER_SUPPORT wide: a query of radius h then tests the particles of 5^3 cells
+of (h/2)^3, 15.6 h^3 in all, against 27 h^3 with cells h wide (the support itself is 4.2 h^3)."""
 
 
 class LiquidSystem(System):
@@ -128,9 +133,13 @@ class LiquidSystem(System):
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
         """PCISPH loop condition (``wp.capture_while``)"""
-        dims = [min(GRID_DIM, int(np.ceil(size / h)) + 1) for size in dom.size_m]
-        self.grid = wp.HashGrid(*dims, device=dev)
-        self.grid.build(self.particle_x, h)
+        self.cell_width = h / CELLS_PER_SUPPORT
+        self.grid_dims = tuple(
+            min(GRID_DIM, int(np.ceil(size / self.cell_width)) + 2 * CELLS_PER_SUPPORT + 1)
+            for size in dom.size_m
+        )
+        self.grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.grid.build(self.particle_x, self.cell_width)
 
         self._setup_rigids(rigids, scene)
         rigid_spacing = rigids.spacing_m if self.rigid_count else None
@@ -186,7 +195,7 @@ class LiquidSystem(System):
         dev = self.device
         self.rigids = rigids
         self.rigid_count = int(rigids.count) if rigids is not None else 0
-        self.rigid_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
+        self.rigid_grid = wp.HashGrid(*self.grid_dims, device=dev)
         if self.rigid_count > 0:
             self.rigid_x = rigids.rigid_x
             self.rigid_temperature = rigids.rigid_temperature
@@ -220,8 +229,8 @@ class LiquidSystem(System):
         """boundary particles of the pressure solve: the surface samples and the inner layers under them"""
         self.boundary_psi = wp.zeros(max(self.boundary_count, 1), dtype=float, device=dev)
         """Akinci 2012 psi_b = rho0 V_b of the layered boundary [kg]"""
-        self.boundary_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
-        self.boundary_grid.build(self.boundary_x, self.support_radius)
+        self.boundary_grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.boundary_grid.build(self.boundary_x, self.cell_width)
         self.shapes = DeviceShapes(list(scene.config.rigid), scene.directory, str(dev))
         dom = scene.config.domain
         self.domain_lo = wp.vec3(*dom.origin_m)
@@ -234,7 +243,7 @@ class LiquidSystem(System):
         self.rigid_volume = wp.zeros(n, dtype=float, device=dev)
         """V_b = 1 / sum_k W_bk [m3]"""
         self.rigid_heat_power = wp.zeros(n, dtype=float, device=dev)
-        self.rigid_grid.build(self.rigid_x, self.support_radius)
+        self.rigid_grid.build(self.rigid_x, self.cell_width)
 
     # -- stepping ------------------------------------------------------------------------------------------
     def step(self, dt: float) -> None:
@@ -303,7 +312,7 @@ class LiquidSystem(System):
 
     def update_density(self) -> None:
         """Algorithm 1 line 3: rebuild the liquid hash grid and the SPH densities (also used at start-up)."""
-        self.grid.build(self.particle_x, self.support_radius)
+        self.grid.build(self.particle_x, self.cell_width)
         self.launcher.launch(
             "liquid.neighbours",
             build_density_kernel,
