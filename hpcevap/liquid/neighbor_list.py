@@ -32,6 +32,11 @@ from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 NEIGHBOUR_HEADROOM = 1.6
 """List slots per particle over the lattice count inside the support (compression, disorder)."""
 
+MASK_CELLS_PER_SUPPORT = 4
+"""Cells of the boundary mask per support radius (finer marks fewer cells near a wall as near it)."""
+MASK_MAX_CELLS = 1 << 24
+"""Most cells of the boundary mask (coarser cells beyond, 16 MiB of bytes)."""
+
 
 def lattice_neighbours(spacing: float, h: float) -> int:
     """Points of a cubic lattice of ``spacing`` within distance < h of a lattice point (itself included)."""
@@ -62,6 +67,70 @@ class NeighbourLists:
     capacity: int
     max_liquid: int
     max_boundary: int
+
+
+@wp.struct
+class BoundaryMask:
+    """Static cells over the domain marking where a boundary particle may be within h: the rigids do not
+    move, so a liquid particle in an unmarked cell skips the boundary grid query (most of the bulk)."""
+
+    near: wp.array(dtype=wp.uint8)
+    lo: wp.vec3
+    inv_cell: float
+    nx: int
+    ny: int
+    nz: int
+
+
+@wp.func
+def mask_near(m: BoundaryMask, x: wp.vec3) -> bool:
+    """True unless x lies in a cell of the mask with no boundary particle within h of any of its points."""
+    c = (x - m.lo) * m.inv_cell
+    if c[0] < 0.0 or c[1] < 0.0 or c[2] < 0.0:
+        return True
+    ix, iy, iz = int(c[0]), int(c[1]), int(c[2])
+    if ix >= m.nx or iy >= m.ny or iz >= m.nz:
+        return True
+    return m.near[(iz * m.ny + iy) * m.nx + ix] != wp.uint8(0)
+
+
+@wp.kernel
+def mark_mask_kernel(boundary_x: wp.array(dtype=wp.vec3), h: float, m: BoundaryMask):
+    """Mark every cell that meets the box [x_b - h, x_b + h] (a superset of the support of b)."""
+    xb = boundary_x[wp.tid()]
+    lo = (xb - wp.vec3(h) - m.lo) * m.inv_cell
+    hi = (xb + wp.vec3(h) - m.lo) * m.inv_cell
+    x0, y0, z0 = (
+        wp.max(int(wp.floor(lo[0])), 0),
+        wp.max(int(wp.floor(lo[1])), 0),
+        wp.max(int(wp.floor(lo[2])), 0),
+    )
+    x1 = wp.min(int(wp.floor(hi[0])), m.nx - 1)
+    y1 = wp.min(int(wp.floor(hi[1])), m.ny - 1)
+    z1 = wp.min(int(wp.floor(hi[2])), m.nz - 1)
+    for iz in range(z0, z1 + 1):
+        for iy in range(y0, y1 + 1):
+            for ix in range(x0, x1 + 1):
+                m.near[(iz * m.ny + iy) * m.nx + ix] = wp.uint8(1)
+
+
+def make_mask(
+    boundary_x: wp.array | None, lo: np.ndarray, size: np.ndarray, h: float, device: wp.context.Device
+) -> BoundaryMask:
+    """The boundary mask over the box [lo, lo + size] (no boundary: one unmarked cell, never near)."""
+    m = BoundaryMask()
+    cell = h / MASK_CELLS_PER_SUPPORT
+    size = np.asarray(size, np.float64)
+    if np.prod(np.ceil(size / cell)) > MASK_MAX_CELLS:
+        cell = float(np.cbrt(np.prod(size) / MASK_MAX_CELLS)) * 1.01
+    dims = [max(1, int(np.ceil(v / cell))) for v in size] if boundary_x is not None else [1, 1, 1]
+    m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=device)
+    m.lo = wp.vec3(*np.asarray(lo, np.float64))
+    m.inv_cell = 1.0 / cell
+    m.nx, m.ny, m.nz = dims
+    if boundary_x is not None and boundary_x.shape[0] > 0:
+        wp.launch(mark_mask_kernel, boundary_x.shape[0], [boundary_x, h, m], device=device)
+    return m
 
 
 def make_lists(
@@ -106,6 +175,7 @@ def build_density_kernel(
     boundary_x: wp.array(dtype=wp.vec3),
     boundary_psi: wp.array(dtype=float),
     params: SphParams,
+    mask: BoundaryMask,
     nl: NeighbourLists,
     overflow: wp.array(dtype=wp.int32),
     particle_density: wp.array(dtype=float),
@@ -146,7 +216,7 @@ def build_density_kernel(
     nl.grad_sum[i] = gsum
     bsum = wp.vec3(0.0)
     cb = wp.int32(0)
-    if params.has_rigid != 0:
+    if params.has_rigid != 0 and mask_near(mask, xi):
         q = wp.hash_grid_query(boundary_grid, xi, h)
         b = wp.int32(0)
         while wp.hash_grid_query_next(q, b):

@@ -27,7 +27,7 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
-from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists
+from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists, make_mask
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -144,6 +144,9 @@ class LiquidSystem(System):
         self._setup_rigids(rigids, scene)
         rigid_spacing = rigids.spacing_m if self.rigid_count else None
         self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
+        self.boundary_mask = make_mask(
+            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, dev
+        )
         """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
         self.neighbour_overflows = wp.zeros(1, dtype=wp.int32, device=dev)
         """neighbours left out of full lists since the last record"""
@@ -326,6 +329,7 @@ class LiquidSystem(System):
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
+                self.boundary_mask,
                 self.neighbours,
                 self.neighbour_overflows,
                 self.particle_density,
