@@ -4,15 +4,39 @@ Every kernel of a system goes through its simulation's ``KernelLauncher``: that 
 scene without liquid launches no liquid kernel, and how ``bench`` times phases (``on_launch`` is called
 with each launch's phase before it is enqueued). There is one launcher per simulation object (no global
 state), so several simulations can share a process.
+
+On the CPU, where a step is launched kernel by kernel (no graph), packing a launch's arguments cost ~30 us
+of the ~38 us of a ``wp.launch``, as much as a small liquid kernel itself: the launcher keeps recorded
+launches (``wp.Launch``) keyed by the kernel, the launch size and the arguments' values (an array by its
+identity, a struct by its packed bytes, a scalar or vector by value) and replays them; an argument it
+cannot key falls back to ``wp.launch``.
 """
 
 from __future__ import annotations
 
-from collections import Counter
+import ctypes
+from collections import Counter, OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import warp as wp
+
+RECORDED_LAUNCHES = 512
+"""Recorded CPU launches kept (least recently used dropped first; an adaptive dt makes new ones)."""
+
+
+def _arg_key(a: Any) -> Any:
+    """A hashable key equal for arguments that pack to the same launch parameter, None if unknown."""
+    if isinstance(a, wp.array):
+        return ("array", id(a))  # the cache holds the array, so its id is not reused
+    if isinstance(a, bool | int | float):
+        return (type(a), a)
+    ctype = getattr(a, "_ctype", None)
+    if isinstance(ctype, ctypes.Structure):  # a wp.struct instance: its packed fields
+        return ("struct", type(a), bytes(ctype))
+    if wp.types.type_is_vector(type(a)) or wp.types.type_is_matrix(type(a)):
+        return (type(a), tuple(a))
+    return None
 
 
 class KernelLauncher:
@@ -22,6 +46,9 @@ class KernelLauncher:
         self.device = wp.get_device(device)
         self.counts: Counter[str] = Counter()
         self.on_launch: Callable[[str], None] | None = None
+        self._recorded: OrderedDict[tuple, tuple[Any, Sequence[Any]]] | None = (
+            OrderedDict() if self.device.is_cpu else None
+        )
 
     def launch(
         self,
@@ -36,6 +63,29 @@ class KernelLauncher:
         self.counts[phase] += 1
         if self.on_launch is not None:
             self.on_launch(phase)
+        if self._recorded is not None:
+            keys = tuple(_arg_key(a) for a in (*inputs, *outputs))
+            if None not in keys:
+                size = dim if isinstance(dim, int) else tuple(dim)
+                key = (kernel, size, block_dim, len(inputs), keys)
+                hit = self._recorded.get(key)
+                if hit is None:
+                    cmd = wp.launch(
+                        kernel,
+                        dim=dim,
+                        inputs=inputs,
+                        outputs=outputs,
+                        device=self.device,
+                        block_dim=block_dim,
+                        record_cmd=True,
+                    )
+                    hit = self._recorded[key] = (cmd, (*inputs, *outputs))  # keeps the arrays alive
+                    if len(self._recorded) > RECORDED_LAUNCHES:
+                        self._recorded.popitem(last=False)
+                else:
+                    self._recorded.move_to_end(key)
+                hit[0].launch()
+                return
         wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device, block_dim=block_dim)
 
     def count(self, prefix: str) -> int:
