@@ -23,6 +23,7 @@ this pass) and counted in ``overflow``, written as the diagnostic ``neighbour_ov
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import warp as wp
@@ -36,6 +37,15 @@ MASK_CELLS_PER_SUPPORT = 4
 """Cells of the boundary mask per support radius (finer marks fewer cells near a wall as near it)."""
 MASK_MAX_CELLS = 1 << 24
 """Most cells of the boundary mask (coarser cells beyond, 16 MiB of bytes)."""
+
+
+def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, int]:
+    """Hash grid cells (h wide) per axis: enough to cover the domain and a support beyond each side (the
+    boundary's inner layers), at most ``most``. Positions hash modulo the dimensions, so a grid smaller
+    than the domain is still correct; a smaller one is faster to build (every build clears all cells) and
+    to query (the cell lookups stay in cache)."""
+    dims = [min(most, math.ceil(v / h) + 3) for v in size_m]
+    return dims[0], dims[1], dims[2]
 
 
 def lattice_neighbours(spacing: float, h: float) -> int:
@@ -133,14 +143,26 @@ def make_mask(
     return m
 
 
-def make_lists(
-    capacity: int, spacing: float, rigid_spacing: float | None, h: float, device: wp.context.Device
-) -> NeighbourLists:
-    """Lists for ``capacity`` particles of ``spacing`` with support h; no boundary slots without rigids."""
+def list_sizes(spacing: float, rigid_spacing: float | None, h: float) -> tuple[int, int]:
+    """(max_liquid, max_boundary): list slots per particle; no boundary slots without rigids."""
     max_liquid = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(spacing, h))
     max_boundary = 0
     if rigid_spacing:
         max_boundary = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(rigid_spacing, h))
+    return max_liquid, max_boundary
+
+
+def list_bytes_per_slot(spacing: float, rigid_spacing: float | None, h: float) -> int:
+    """Device bytes of the lists per particle slot (hpcevap/estimate.py): counts, sums, index and grad."""
+    max_liquid, max_boundary = list_sizes(spacing, rigid_spacing, h)
+    return 2 * 4 + 2 * 12 + max_liquid * (4 + 12) + max_boundary * 4
+
+
+def make_lists(
+    capacity: int, spacing: float, rigid_spacing: float | None, h: float, device: wp.context.Device
+) -> NeighbourLists:
+    """Lists for ``capacity`` particles of ``spacing`` with support h; no boundary slots without rigids."""
+    max_liquid, max_boundary = list_sizes(spacing, rigid_spacing, h)
     nl = NeighbourLists()
     nl.liquid_count = wp.zeros(capacity, dtype=wp.int32, device=device)
     nl.liquid_index = wp.zeros(capacity * max_liquid, dtype=wp.int32, device=device)

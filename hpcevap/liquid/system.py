@@ -27,7 +27,7 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
-from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists, make_mask
+from hpcevap.liquid.neighbor_list import build_density_kernel, grid_dims, make_lists, make_mask
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -37,14 +37,8 @@ SAFEGUARD_CLEARANCE = 0.05
 """The safeguard puts a particle this many spacings outside the rigid it was found in."""
 
 GRID_DIM = 128
-"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain).
-A domain fewer than GRID_DIM cells across gets just enough to cover it and a support beyond each side (the
-boundary's inner layers): every build clears all cells, and on the CPU clearing 128^3 of them, and missing
-the cache on each query's cell lookups, cost more than the search of a small scene."""
-
-CELLS_PER_SUPPORT = 1
-"""Hash grid cells are h / CELLS_PER_SUPPORT wide: a query of radius h then tests the particles of 5^3 cells
-of (h/2)^3, 15.6 h^3 in all, against 27 h^3 with cells h wide (the support itself is 4.2 h^3)."""
+"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain;
+``neighbor_list.grid_dims`` gives a small domain fewer)."""
 
 
 class LiquidSystem(System):
@@ -133,13 +127,9 @@ class LiquidSystem(System):
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
         """PCISPH loop condition (``wp.capture_while``)"""
-        self.cell_width = h / CELLS_PER_SUPPORT
-        self.grid_dims = tuple(
-            min(GRID_DIM, int(np.ceil(size / self.cell_width)) + 2 * CELLS_PER_SUPPORT + 1)
-            for size in dom.size_m
-        )
+        self.grid_dims = grid_dims(dom.size_m, h, GRID_DIM)
         self.grid = wp.HashGrid(*self.grid_dims, device=dev)
-        self.grid.build(self.particle_x, self.cell_width)
+        self.grid.build(self.particle_x, self.support_radius)
 
         self._setup_rigids(rigids, scene)
         rigid_spacing = rigids.spacing_m if self.rigid_count else None
@@ -233,7 +223,7 @@ class LiquidSystem(System):
         self.boundary_psi = wp.zeros(max(self.boundary_count, 1), dtype=float, device=dev)
         """Akinci 2012 psi_b = rho0 V_b of the layered boundary [kg]"""
         self.boundary_grid = wp.HashGrid(*self.grid_dims, device=dev)
-        self.boundary_grid.build(self.boundary_x, self.cell_width)
+        self.boundary_grid.build(self.boundary_x, self.support_radius)
         self.shapes = DeviceShapes(list(scene.config.rigid), scene.directory, str(dev))
         dom = scene.config.domain
         self.domain_lo = wp.vec3(*dom.origin_m)
@@ -246,7 +236,7 @@ class LiquidSystem(System):
         self.rigid_volume = wp.zeros(n, dtype=float, device=dev)
         """V_b = 1 / sum_k W_bk [m3]"""
         self.rigid_heat_power = wp.zeros(n, dtype=float, device=dev)
-        self.rigid_grid.build(self.rigid_x, self.cell_width)
+        self.rigid_grid.build(self.rigid_x, self.support_radius)
 
     # -- stepping ------------------------------------------------------------------------------------------
     def step(self, dt: float) -> None:
@@ -315,7 +305,7 @@ class LiquidSystem(System):
 
     def update_density(self) -> None:
         """Algorithm 1 line 3: rebuild the liquid hash grid and the SPH densities (also used at start-up)."""
-        self.grid.build(self.particle_x, self.cell_width)
+        self.grid.build(self.particle_x, self.support_radius)
         self.launcher.launch(
             "liquid.neighbours",
             build_density_kernel,
