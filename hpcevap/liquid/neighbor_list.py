@@ -33,10 +33,10 @@ from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 NEIGHBOUR_HEADROOM = 1.6
 """List slots per particle over the lattice count inside the support (compression, disorder)."""
 
-MASK_CELLS_PER_SUPPORT = 4
+MASK_CELLS_PER_SUPPORT = 2
 """Cells of the boundary mask per support radius (finer marks fewer cells near a wall as near it)."""
-MASK_MAX_CELLS = 1 << 24
-"""Most cells of the boundary mask (coarser cells beyond, 16 MiB of bytes)."""
+MASK_MAX_CELLS = 1 << 22
+"""Most cells of the boundary mask (coarser cells beyond; one byte each)."""
 
 
 def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, int]:
@@ -124,16 +124,22 @@ def mark_mask_kernel(boundary_x: wp.array(dtype=wp.vec3), h: float, m: BoundaryM
                 m.near[(iz * m.ny + iy) * m.nx + ix] = wp.uint8(1)
 
 
+def mask_cells(size_m: Sequence[float], h: float) -> tuple[tuple[int, int, int], float]:
+    """(cells per axis, cell width [m]) of the boundary mask over the domain, ``MASK_MAX_CELLS`` at most."""
+    size = np.asarray(size_m, np.float64)
+    cell = h / MASK_CELLS_PER_SUPPORT
+    if np.prod(np.ceil(size / cell)) > MASK_MAX_CELLS:
+        cell = float(np.cbrt(np.prod(size) / MASK_MAX_CELLS)) * 1.01
+    dims = [max(1, math.ceil(v / cell)) for v in size]
+    return (dims[0], dims[1], dims[2]), cell
+
+
 def make_mask(
-    boundary_x: wp.array | None, lo: np.ndarray, size: np.ndarray, h: float, device: wp.context.Device
+    boundary_x: wp.array | None, lo: np.ndarray, size_m: Sequence[float], h: float, device: wp.context.Device
 ) -> BoundaryMask:
     """The boundary mask over the box [lo, lo + size] (no boundary: one unmarked cell, never near)."""
     m = BoundaryMask()
-    cell = h / MASK_CELLS_PER_SUPPORT
-    size = np.asarray(size, np.float64)
-    if np.prod(np.ceil(size / cell)) > MASK_MAX_CELLS:
-        cell = float(np.cbrt(np.prod(size) / MASK_MAX_CELLS)) * 1.01
-    dims = [max(1, int(np.ceil(v / cell))) for v in size] if boundary_x is not None else [1, 1, 1]
+    dims, cell = mask_cells(size_m, h) if boundary_x is not None else ((1, 1, 1), float(h))
     m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=device)
     m.lo = wp.vec3(*np.asarray(lo, np.float64))
     m.inv_cell = 1.0 / cell
