@@ -25,17 +25,21 @@ RECORDED_LAUNCHES = 512
 """Recorded CPU launches kept (least recently used dropped first; an adaptive dt makes new ones)."""
 
 
+_SCALARS = (bool, int, float)
+
+
 def _arg_key(a: Any) -> Any:
     """A hashable key equal for arguments that pack to the same launch parameter, None if unknown."""
-    if isinstance(a, wp.array):
-        return ("array", id(a))  # the cache holds the array, so its id is not reused
-    if isinstance(a, bool | int | float):
-        return (type(a), a)
+    t = type(a)
+    if t is wp.array:
+        return id(a)  # the cache holds the array, so its id is not reused
+    if t in _SCALARS or isinstance(a, _SCALARS):  # NumPy's float64 is a float
+        return (t, a)
     ctype = getattr(a, "_ctype", None)
     if isinstance(ctype, ctypes.Structure):  # a wp.struct instance: its packed fields
-        return ("struct", type(a), bytes(ctype))
-    if wp.types.type_is_vector(type(a)) or wp.types.type_is_matrix(type(a)):
-        return (type(a), tuple(a))
+        return (t, bytes(ctype))
+    if wp.types.type_is_vector(t) or wp.types.type_is_matrix(t):
+        return (t, tuple(a))
     return None
 
 
