@@ -72,6 +72,9 @@ class LiquidConfig(Section):
     conductivity_W_m_K: PositiveFloat = WATER_CONDUCTIVITY
     viscosity_m2_s: NonNegativeFloat = 1.0e-6
     """Kinematic viscosity (Monaghan 2005 SPH viscosity, liquid-liquid); water at 20 degC is 1.0e-6."""
+    artificial_viscosity: NonNegativeFloat = 0.0
+    """alpha of Monaghan's (1992) artificial viscosity between approaching particles, nu = alpha h c_s / 10
+    with c_s = 10 sqrt(2 g H) (H the liquid's initial depth); 0 = off. A deep column needs it (glass)."""
     boundary_viscosity_m2_s: NonNegativeFloat = 1.0e-6
     """Friction with rigid particles (Akinci et al. 2012 boundary viscosity); 0 = free slip."""
     surface_tension: NonNegativeFloat = 0.0

@@ -168,6 +168,12 @@ class LiquidSystem(System):
         velocity scale of a column (Monaghan 1994 takes the same sqrt(2 g H) for the flow speed); a deep
         column at rest has v ~ 0 and |a| ~ g, so no other bound binds, and at the ~2 ms those allow PCISPH
         blew up (glass, hydrostatic tank at 2.5 mm)"""
+        self.artificial_viscosity = cfg.artificial_viscosity * h * self.velocity_floor
+        """Monaghan 1992 artificial viscosity as a kinematic viscosity [m2 s-1] between approaching pairs:
+        alpha h c_s / 10 with the numerical sound speed c_s = 10 sqrt(2 g H) (Monaghan 1994: density
+        fluctuations ~1 %, the PCISPH tolerance). PCISPH stopped at a 1 % mean compression behaves like a
+        weakly compressible fluid; at water's viscosity nothing damps its pressure noise, and a deep column
+        at rest gains kinetic energy (a 62 mm column in a glass or a box tank: 0.4 m/s rms in 0.3 s)."""
 
     def _setup_rigids(self, rigids: Any | None, scene: LoadedScene) -> None:
         dev = self.device
@@ -326,6 +332,7 @@ class LiquidSystem(System):
                 self.params,
                 self.gravity,
                 self.cfg.viscosity_m2_s,
+                self.artificial_viscosity,
                 self.cfg.boundary_viscosity_m2_s,
                 self.particle_accel,
             ],
@@ -360,7 +367,7 @@ class LiquidSystem(System):
             bounds.append(cfg.cfl_factor * s / vmax)
         if amax > 0:
             bounds.append(0.25 * np.sqrt(h / amax))
-        nu = max(cfg.viscosity_m2_s, cfg.boundary_viscosity_m2_s)
+        nu = max(cfg.viscosity_m2_s + self.artificial_viscosity, cfg.boundary_viscosity_m2_s)
         if nu > 0:
             bounds.append(0.125 * h * h / nu)
         bounds.append(self._pressure_dt_bound())

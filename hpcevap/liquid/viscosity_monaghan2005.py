@@ -3,8 +3,10 @@
 Viscosity is Monaghan's SPH viscosity (Monaghan 2005, Eq. 6.5 with 2 (d + 2) = 10 in 3-D),
 a_i = 10 nu sum_j (m_j / rho_j) (v_ij . x_ij) / (r^2 + 0.01 h^2) grad W_ij, chosen over XSPH because its
 coefficient is the physical kinematic viscosity nu [m2 s-1] (XSPH's is a dimensionless smoothing factor), and
-because it is pairwise antisymmetric, so it conserves linear and angular momentum. Friction with rigids is
-Akinci et al. 2012 Eq. 11 (see boundary_akinci2012.py).
+because it is pairwise antisymmetric, so it conserves linear and angular momentum. Monaghan's (1992)
+artificial viscosity is the same term with nu_art = alpha h c_s / 10, applied only to approaching pairs
+(v_ij . x_ij < 0), so it damps compression noise and leaves shear and rigid motion alone (liquid.artificial_
+viscosity, system.py). Friction with rigids is Akinci et al. 2012 Eq. 11 (see boundary_akinci2012.py).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ def nonpressure_accel_kernel(
     params: SphParams,
     gravity: wp.vec3,
     nu: float,
+    nu_artificial: float,
     nu_boundary: float,
     particle_accel: wp.array(dtype=wp.vec3),
 ):
@@ -40,7 +43,7 @@ def nonpressure_accel_kernel(
     vi = particle_v[i]
     h = params.h
     a = gravity
-    if nu > 0.0:
+    if nu > 0.0 or nu_artificial > 0.0:
         q = wp.hash_grid_query(grid, xi, h)
         j = wp.int32(0)
         while wp.hash_grid_query_next(q, j):
@@ -50,7 +53,9 @@ def nonpressure_accel_kernel(
                 if r < h:
                     vol = float(particle_mass[j]) / particle_density[j]
                     vx = wp.dot(vi - particle_v[j], xij)
-                    a += 10.0 * nu * vol * vx / (r * r + 0.01 * h * h) * cubic_grad(xij, r, h)
+                    # artificial viscosity only between approaching pairs (Monaghan 1992)
+                    nu_ij = nu + wp.where(vx < 0.0, nu_artificial, 0.0)
+                    a += 10.0 * nu_ij * vol * vx / (r * r + 0.01 * h * h) * cubic_grad(xij, r, h)
     if params.has_rigid != 0 and nu_boundary > 0.0:
         a += boundary_friction_accel(
             rigid_grid, rigid_x, rigid_psi, xi, vi, particle_density[i], nu_boundary, h
