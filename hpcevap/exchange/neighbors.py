@@ -25,7 +25,7 @@ particles and texels are static (§4.4: "calculated only once"): their geometric
 host (``static_stencil``) and only re-masked each step (``mask_static_pairs``), because liquid cells move.
 A texel sits exactly on the rigid's surface, so its stencil can fall entirely into solid cells; the host
 therefore also stores a second stencil one cell edge out along the outward normal, used when the first has no
-air cell.
+air cell. Cells whose centre lies behind the surfel (on the rigid's other side) are left out of both.
 """
 
 from __future__ import annotations
@@ -221,6 +221,15 @@ def static_stencil(
     origin = np.asarray(origin, dtype=np.float64).reshape(3)
     c0, w0 = _trilinear_stencil(x, origin, h, shape)
     c1, w1 = _trilinear_stencil(x + h * normal, origin, h, shape)
+    # A surfel exchanges only with air in front of its surface: a cell whose centre lies behind it is on the
+    # rigid's other side (through a wall thinner than a cell: the glass's inner wall under the liquid paired
+    # with the stream outside and gathered half the water per area of the outer wall).
+    for c, w in ((c0, w0), (c1, w1)):
+        ijk = np.stack(np.unravel_index(np.maximum(c, 0), shape), axis=-1)
+        centre = origin + (ijk + 0.5) * h
+        behind = np.einsum("skd,sd->sk", centre - x[:, None, :], normal) < -1.0e-9 * h
+        c[behind] = -1
+        w[behind] = 0.0
     cells = np.stack([c0, c1], axis=1).reshape(-1)
     weights = np.stack([w0, w1], axis=1).reshape(-1)
     return cells.astype(np.int32), weights

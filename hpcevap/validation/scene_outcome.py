@@ -6,7 +6,7 @@
 Runs the scene through ``Simulation`` (adaptive dt, the shipped settings) and every K steps counts the liquid
 particles whose centre is inside a rigid (host signed distance < 0) or outside the domain box, then prints
 one JSON line per check and a summary: PCISPH iterations (mean, max), the safeguard's corrections, the water
-reservoirs, the liquid's temperature and how much of it still lies above each rigid's footprint. Used by the
+reservoirs, the liquid's temperature and how much of it still lies over a plane rigid's face. Used by the
 scene tests (test resolution, CPU) and for the paper-resolution runs on the GPU (docs/scenes.md).
 """
 
@@ -23,8 +23,10 @@ import numpy as np
 
 
 def placement(model) -> dict[str, float]:  # noqa: ANN001
-    """Counts of active liquid particles inside a rigid / outside the domain, and their height range."""
-    from hpcevap.geometry.shapes import signed_distance
+    """Counts of active liquid particles inside a rigid / outside the domain, their height range and (scenes
+    with plane rigids) how many lie over a plane's face: on the plate or mirror, not off its edge."""
+    from hpcevap.config.geometry import Plane
+    from hpcevap.geometry.shapes import plane_frame, signed_distance
 
     liq = model.liquid
     act = liq.particle_active.numpy().astype(bool)
@@ -35,15 +37,27 @@ def placement(model) -> dict[str, float]:  # noqa: ANN001
     eps = 1e-6 * float(np.max(hi - lo))  # float32 positions against float64 faces
     outside = ~np.all((x >= lo - eps) & (x <= hi + eps), axis=1)
     inside = np.zeros(len(x), bool)
+    on_plane = np.zeros(len(x), bool)
+    planes = False
     for rigid in model.scene.config.rigid:
         inside |= signed_distance(rigid, x, model.scene.directory) < -eps
-    return {
+        if isinstance(rigid, Plane):
+            planes = True
+            n, u, v = plane_frame(rigid)
+            rel = x - np.asarray(rigid.point_m)
+            hu, hv = rigid.half_size_m
+            height = rel @ n
+            on_plane |= (np.abs(rel @ u) <= hu) & (np.abs(rel @ v) <= hv) & (height >= -eps)
+    out = {
         "particles": int(act.sum()),
         "inside_rigid": int(inside.sum()),
         "outside_domain": int(outside.sum()),
         "z_min": float(x[:, 2].min()) if len(x) else float("nan"),
         "z_max": float(x[:, 2].max()) if len(x) else float("nan"),
     }
+    if planes:
+        out["on_plane"] = int(on_plane.sum())
+    return out
 
 
 def run(scene_path: str, overrides: list[str], *, device: str = "cpu", steps: int | None = None,
