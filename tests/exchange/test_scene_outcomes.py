@@ -45,11 +45,12 @@ TEST_RESOLUTION = {
 DURATION_S = 2.0
 
 
-def _run(name: str, every: int = 250):
+def _run(name: str, every: int = 250, duration: float = DURATION_S):
     from hpcevap.validation.scene_outcome import run
 
-    d = run(str(SCENES / f"{name}.toml"), TEST_RESOLUTION[name], stop_time=DURATION_S, every=every,
+    d = run(str(SCENES / f"{name}.toml"), TEST_RESOLUTION[name], stop_time=duration, every=every,
             keep_model=True)  # fmt: skip
+    d["duration"] = duration
     print(f"{name}: {d['steps']} steps, {d['time_s']:.2f} s simulated, {d['wall_s']:.0f} s wall, "
           f"safeguard corrections {d.get('boundary_corrections')}, PCISPH iterations mean "
           f"{d.get('pressure_iterations_mean')} max {d.get('pressure_iterations_max')}")  # fmt: skip
@@ -57,7 +58,7 @@ def _run(name: str, every: int = 250):
 
 
 def _assert_placement(d: dict) -> None:
-    assert d["status"] == "complete" and d["time_s"] >= DURATION_S - 1e-9, (d["status"], d["time_s"])
+    assert d["status"] == "complete" and d["time_s"] >= d["duration"] - 1e-9, (d["status"], d["time_s"])
     checks = d["checks"]
     assert len(checks) >= 2
     bad = [c for c in checks if c["inside_rigid"] != 0 or c["outside_domain"] != 0]
@@ -79,7 +80,8 @@ def glass():
 
 @pytest.fixture(scope="module")
 def sca_logo():
-    return _run("sca_logo")
+    # 3 s: the seeds' texels hold an emission (0.05 of a 0.6 mm particle) ~2 s into the stream
+    return _run("sca_logo", duration=3.0)
 
 
 # -- the drop ----------------------------------------------------------------------------------------------
@@ -176,7 +178,8 @@ def test_glass_condenses_on_the_outside_not_the_inside(glass):
     print(f"glass: outer wall {per_area_outer:.3e} kg/m2, inner wall below the liquid {per_area_inner:.3e}")
     assert per_area_outer > 0.0
     # At the 14 mm test cells the air cells above the liquid reach the top of the inner wall's stencils, so
-    # it is not exactly dry; the measured ratio over 2 s is in docs/scenes.md.
+    # it is not exactly dry: measured 1.65e-4 against 9.4e-6 kg/m2 over 2 s (17.6x; 1.9x while texels still
+    # paired with the stream through the 3 mm wall). 3x leaves room for the coarse grid, not for that leak.
     assert per_area_outer > 3.0 * per_area_inner
 
 
@@ -225,6 +228,7 @@ def test_sca_logo_tex_shows_the_logo_with_its_shipped_settings():
 # -- the other scenes with liquid: placement over 2 s ------------------------------------------------------
 
 
+@pytest.mark.slow  # 2 s each at their test resolution: ~2,000-10,000 steps (the report lists the times)
 @pytest.mark.parametrize("name", ["drop", "hydrostatic", "dam_break", "drop_plate"])
 def test_liquid_never_inside_a_rigid_or_outside_the_domain(name):
     d = _run(name, every=500)
