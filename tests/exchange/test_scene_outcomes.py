@@ -228,7 +228,9 @@ def test_sca_logo_tex_shows_the_logo_with_its_shipped_settings():
 # -- the other scenes with liquid: placement over 2 s ------------------------------------------------------
 
 
-@pytest.mark.slow  # 2 s each at their test resolution: ~2,000-10,000 steps (the report lists the times)
+# 2 s each: 4000-10000 steps; measured on a loaded 2-core machine: drop 207 s, hydrostatic 487 s,
+# dam_break 163 s, drop_plate 67 s
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["drop", "hydrostatic", "dam_break", "drop_plate"])
 def test_liquid_never_inside_a_rigid_or_outside_the_domain(name):
     d = _run(name, every=500)
