@@ -87,10 +87,12 @@ def sca_logo():
 # -- the drop ----------------------------------------------------------------------------------------------
 
 
+@pytest.mark.xdist_group("drop_notex")
 def test_drop_no_particle_inside_the_plate_or_outside_the_domain(drop_notex):
     _assert_placement(drop_notex)
 
 
+@pytest.mark.xdist_group("drop_notex")
 def test_the_drop_stays_on_the_plate(drop_notex):
     for c in drop_notex["checks"]:
         assert c["on_plane"] == c["particles"], c  # every particle over the plate's face, none off its edge
@@ -98,11 +100,13 @@ def test_the_drop_stays_on_the_plate(drop_notex):
     assert drop_notex["final"]["particle_count"] == drop_notex["initial"]["particle_count"]
 
 
+@pytest.mark.xdist_group("drop_notex")
 def test_pressure_converges_and_dt_is_bounded(drop_notex):
     assert drop_notex["pressure_iterations_mean"] < 10
     assert drop_notex["final"]["dt"] < 0.004  # the cohesion bound (0.48 ms at gamma = 1) is below dt_s
 
 
+@pytest.mark.xdist_group("drop_notex")
 def test_the_drop_warms_and_evaporates_within_bounds(drop_notex):
     fin, ini = drop_notex["final"], drop_notex["initial"]
     assert ini["mean_liquid_temperature"] < fin["mean_liquid_temperature"] <= boiling_temperature("iapws")
@@ -121,6 +125,7 @@ def sessile_drop_rate(radius: float, theta: float, t_surface: float, t_air: floa
     return math.pi * radius * VAPOR_DIFFUSIVITY_AIR * (c_s - c_inf) * (0.27 * theta**2 + 1.30)
 
 
+@pytest.mark.xdist_group("drop_notex")
 def test_the_drop_evaporates_at_a_sessile_drop_rate(drop_notex):
     # Eq. 12 (an empirical pool correlation, Smith et al. 1994) on the puddle's free surface against the
     # diffusion-limited rate of a sessile drop of the same footprint and temperature in still air (Hu &
@@ -147,10 +152,12 @@ def test_the_drop_evaporates_at_a_sessile_drop_rate(drop_notex):
 # -- the glass ---------------------------------------------------------------------------------------------
 
 
+@pytest.mark.xdist_group("glass")
 def test_glass_no_particle_inside_the_glass_or_outside_the_domain(glass):
     _assert_placement(glass)
 
 
+@pytest.mark.xdist_group("glass")
 def test_glass_keeps_its_liquid_at_rest(glass):
     # filled to 75.5 mm (bottom 13 mm + 62.5 mm), the rim at 90 mm: the liquid stays below its fill line
     for c in glass["checks"]:
@@ -165,6 +172,7 @@ def test_glass_keeps_its_liquid_at_rest(glass):
     assert abs(fin["mass_error"]) < 1e-12 * fin["total_water_mass"]
 
 
+@pytest.mark.xdist_group("glass")
 def test_glass_condenses_on_the_outside_not_the_inside(glass):
     s = glass["model"].surface
     x, n, mass, area = s.texel_x.numpy(), s.texel_normal.numpy(), s.texel_mass.numpy(), s.texel_area.numpy()
@@ -186,10 +194,12 @@ def test_glass_condenses_on_the_outside_not_the_inside(glass):
 # -- sca_logo: texels emit particles that stay on the mirror ----------------------------------------------
 
 
+@pytest.mark.xdist_group("sca_logo")
 def test_sca_logo_no_particle_inside_the_mirror_or_outside_the_domain(sca_logo):
     _assert_placement(sca_logo)
 
 
+@pytest.mark.xdist_group("sca_logo")
 def test_sca_logo_emits_particles_that_stay_on_the_mirror(sca_logo):
     fin, ini = sca_logo["final"], sca_logo["initial"]
     assert fin["particles_emitted_total"] > 0
@@ -206,6 +216,7 @@ def test_sca_logo_emits_particles_that_stay_on_the_mirror(sca_logo):
 # -- sca_logo_tex: the logo in the texture (textures only) ------------------------------------------------
 
 
+@pytest.mark.xdist_group("sca_logo_tex")
 def test_sca_logo_tex_shows_the_logo_with_its_shipped_settings():
     # 5 s of the 20 s scene at test resolution (16^3 cells, 100^2 texels): the logo's texels (5 % of m_max)
     # fill within ~1 s, the rest keeps gathering, so the water texture is the m_max image. Measured: mean

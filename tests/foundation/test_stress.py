@@ -18,6 +18,8 @@ import pytest
 
 from hpcevap.validation import stress
 
+pytestmark = pytest.mark.xdist_group("stress")  # its fixture runs once, on one xdist worker
+
 TIMEOUT_S = 240.0
 """Per case: the slowest small case takes ~25 s on a loaded 2-core CPU; ten times that is a hang."""
 

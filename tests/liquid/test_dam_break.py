@@ -9,6 +9,8 @@ from hpcevap.validation.martin_moyce import COLUMN_WIDTH_M as A  # column width 
 from hpcevap.validation.martin_moyce import MARTIN_MOYCE_N2_2 as MARTIN_MOYCE
 from tests.liquid.conftest import build
 
+pytestmark = pytest.mark.xdist_group("dam_break")  # its fixture runs once, on one xdist worker
+
 
 @pytest.fixture(scope="module")
 def run():

@@ -8,6 +8,8 @@ import pytest
 
 from tests.liquid.conftest import build
 
+pytestmark = pytest.mark.xdist_group("liquid_drop")  # its fixture runs once, on one xdist worker
+
 FREE_DROP = """
 name = "free_drop"
 [domain]

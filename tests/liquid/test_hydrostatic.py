@@ -8,6 +8,8 @@ import pytest
 
 from tests.liquid.conftest import build
 
+pytestmark = pytest.mark.xdist_group("hydrostatic")  # its fixture runs once, on one xdist worker
+
 STEPS = 250
 AVERAGE_FROM = 100  # settle 0.1 s first: the top layer (0.83 rho0, no pressure) sinks into the one below
 

@@ -12,6 +12,8 @@ import pytest
 from hpcevap.cli import main
 from hpcevap.render.marching_cubes import read_ply
 
+pytestmark = pytest.mark.xdist_group("render_runs")  # its fixture runs once, on one xdist worker
+
 SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
 DROP = [
     "--set",

@@ -7,6 +7,8 @@ import pytest
 
 from tests.surface.scenes import build, write_scene
 
+pytestmark = pytest.mark.xdist_group("surface_eq7")  # its fixture runs once, on one xdist worker
+
 SPACING, TEXEL = 0.005, 0.002
 T0 = 293.15
 GRAD = np.array([30.0, -20.0, 10.0])  # K m-1

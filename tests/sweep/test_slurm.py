@@ -16,6 +16,8 @@ import xarray as xr
 
 from tests.sweep.helpers import PLATE_HUMIDITY, ROOT, manifest, write_spec
 
+pytestmark = pytest.mark.xdist_group("slurm")  # its fixture runs once, on one xdist worker
+
 JOBS = ROOT / "jobs"
 
 
