@@ -10,7 +10,11 @@ record, every ``output.monitor_every_steps`` steps if set, and after a restore).
 Bounds, per array (``SLOTS``):
 - every value finite (NaN or Inf anywhere: positions, velocities, masses, temperatures, pressure);
 - water masses >= 0: vapour and fog per cell, liquid particles, texels;
-- every active liquid particle inside the domain box, and outside every rigid (signed distance
+- every active liquid particle inside the domain box, and not piled on its faces: the safeguard puts a
+  particle that left the box back onto the face (``liquid/boundary_safeguard.py``), so a run whose liquid
+  explodes (a fixed dt above the stable step) shows no particle outside, only particles on the box; more
+  than ``ON_BOX_FRACTION`` of the liquid there is gross;
+- every active liquid particle outside every rigid (signed distance
   ``geometry/shapes_device.rigid_sdf`` >= -``INSIDE_RIGID_TOLERANCE`` spacings: the position safeguard,
   ``liquid/boundary_safeguard.py``, leaves particles 0.05 spacings outside);
 - temperatures > 0 K, and within ``thermo.FORMULA_TEMPERATURE_RANGE_K`` (triple to critical point, where
@@ -20,9 +24,9 @@ Bounds, per array (``SLOTS``):
 
 Each bound belongs to one diagnostic variable (``output.variables.MONITOR_VARIABLES``) that counts its
 offending elements at the check. A *gross* breach (non-finite value, negative mass, non-positive
-temperature, particle outside the domain) cannot come from valid physics: the run stops with
-``PhysicalBoundError`` (exit 3), one line naming quantity, step and time. The others are logged when they
-first appear and when they clear, and stay visible in the diagnostics.
+temperature, particle outside the domain, liquid piled on the domain box) cannot come from valid physics:
+the run stops with ``PhysicalBoundError`` (exit 3), one line naming quantity, step and time. The others are
+logged when they first appear and when they clear, and stay visible in the diagnostics.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from hpcevap.air.grid import AIR
 from hpcevap.constants import R_WATER_VAPOR
 from hpcevap.errors import PhysicalBoundError, UserInputError
 from hpcevap.geometry.shapes_device import RigidShape, rigid_sdf
+from hpcevap.liquid.system import SAFEGUARD_CLEARANCE
 from hpcevap.output.variables import MONITOR_VARIABLES
 from hpcevap.thermo import (
     FORMULA_ID,
@@ -52,13 +57,34 @@ adjustment leaves cells within ~1e-6 of saturation (float32 temperatures), and t
 of the exchange within 1e-6."""
 
 INSIDE_RIGID_TOLERANCE = 0.01
+"""A particle counts as inside a rigid when its centre is deeper than this many particle spacings."""
+
+ON_BOX_TOLERANCE = SAFEGUARD_CLEARANCE
+"""A particle counts as on the domain box when its centre lies within this many spacings of a face (the
+safeguard puts it exactly on the face; the clearance it keeps from rigids is the scale of "on")."""
+
+SAFEGUARD_RATE = 0.01
+"""Largest share of particle-steps between two records in which the position safeguard may move a particle
+(out of a rigid or back into the domain) before the run stops (exit 3). The safeguard is a net under the
+pressure boundary: measured at the test resolutions, 0 corrections in 200 steps of hydrostatic and
+drop_notex with the adaptive dt; with time.adaptive = false, drop_notex at its default 4 ms (8 times its
+stable step) 16 corrections in the first 10 steps of 142 particles (1.1 %), while the drop is blown apart
+upwards and no particle has reached the box yet (6-93 % over 40 steps in the stability map, which found
+under 0.1 % at a quarter of a fixed dt that was still stable); hydrostatic at 4x and 8x dt 10-60 %."""
+
+ON_BOX_FRACTION = 0.01
+"""Share of the active liquid particles on the domain box above which the run stops (exit 3). Measured at
+the test resolutions (docs/run-safety.md, "Physical-bound monitors"): 0 particles on the box at every record
+of hydrostatic and drop_notex with the adaptive dt over 200 steps; with time.adaptive = false above the stable
+step, 3 % of hydrostatic's liquid at 8x dt and 9 % at 4x dt within the first steps of the explosion, then
+50-70 %. 1 % leaves room for a splash that reaches the box in a scene whose liquid is free to (a particle
+that flies off the plate onto the floor of drop's box is physics; a hundredth of the liquid there is not)."""
 
 NEGATIVE_MASS_TOLERANCE = 1.0e-9
 """A water mass counts as negative below -this times its array's scale (a cell's saturation vapour at 20 degC
 or the ambient temperature, the liquid's base particle mass, the largest texel capacity). Algorithm 2 bounds
 cells to round-off, about -1e-15 of the total (tests/exchange/test_mass_exchange.py); a damaged or
 ill-computed mass is of the order of the scale itself."""
-"""A particle counts as inside a rigid when its centre is deeper than this many particle spacings."""
 
 
 @dataclass(frozen=True)
@@ -77,6 +103,7 @@ class Slot:
 
 _NF, _NEG = "bound_nonfinite_values", "bound_negative_water_masses"
 _OUT, _IN = "bound_particles_outside_domain", "bound_particles_inside_rigids"
+_BOX = "bound_particles_on_domain_box"
 _TR, _RH = "bound_temperatures_out_of_range", "bound_supersaturated_cells"
 _RANGE = "outside the saturation formulas' range"
 _LT, _RT, _TT = "liquid/particle_temperature", "rigids/rigid_temperature", "surface/texel_temperature"
@@ -97,6 +124,19 @@ SLOT = {
     "x_nonfinite": Slot(_NF, "non-finite particle position", "liquid/particle_x", True, "m", "particle"),
     "outside": Slot(
         _OUT, "liquid particle outside the domain", "liquid/particle_x", True, "m out", "particle"
+    ),
+    "on_box": Slot(
+        _BOX, "liquid particle on the domain box", "liquid/particle_x", False, "m from the box", "particle"
+    ),
+    "box_pile": Slot(
+        _BOX,
+        f"liquid piled on the domain box (more than {100 * ON_BOX_FRACTION:g} % of the particles, put back "
+        "there by the position safeguard: the pressure boundary no longer holds the liquid; a fixed "
+        "time.dt_s above the stable step?)",
+        "liquid/particle_x",
+        True,
+        "m from the box",
+        "particle",
     ),
     "inside": Slot(
         _IN, "liquid particle inside a rigid body", "liquid/particle_x", False, "m deep", "particle"
@@ -119,6 +159,9 @@ SLOT = {
 """Every monitored bound of every array, by a stable key; a row of the device table each."""
 SLOTS: list[Slot] = list(SLOT.values())
 INDEX: dict[str, int] = {key: n for n, key in enumerate(SLOT)}
+ACTIVE_ROW = len(SLOTS)
+"""An extra row of the device table: its COUNT column counts the active liquid particles (the share of
+``box_pile``)."""
 
 COUNT, LOW, HIGH, FIRST = 0, 1, 2, 3
 """Columns of the device table: offending elements, lowest and highest offending value, first index."""
@@ -255,13 +298,17 @@ def check_particles(
     domain_hi: wp.vec3,
     depth_tolerance: float,
     max_dist: float,
+    box_tolerance: float,
     slots: wp.vec4i,
+    slot_on_box: int,
     table: wp.array2d(dtype=wp.float64),
 ):
-    """Active particles: finite position and velocity, inside the domain box, outside every rigid."""
+    """Active particles: finite position and velocity, inside the domain box, off its faces, outside every
+    rigid; each active particle is counted in ``ACTIVE_ROW``."""
     i = wp.tid()
     if particle_active[i] == 0:
         return
+    wp.atomic_add(table, ACTIVE_ROW, COUNT, wp.float64(1.0))
     x = particle_x[i]
     if not finite3(particle_v[i]):
         report(table, slots[0], wp.float64(0.0), i)
@@ -275,6 +322,13 @@ def check_particles(
     if outside > 0.0:
         report(table, slots[2], wp.float64(outside), i)
         return
+    near_lo = x - domain_lo
+    near_hi = domain_hi - x
+    gap = wp.min(
+        wp.min(wp.min(near_lo[0], near_lo[1]), near_lo[2]), wp.min(wp.min(near_hi[0], near_hi[1]), near_hi[2])
+    )
+    if gap < box_tolerance:
+        report(table, slot_on_box, wp.float64(gap), i)
     deepest = float(0.0)  # noqa: UP018 - a dynamic variable, mutated in the loop below
     for k in range(shape_count):
         deepest = wp.max(deepest, -rigid_sdf(shapes[k], x, max_dist))
@@ -320,8 +374,10 @@ class PhysicalBounds:
         self.soft: set[str] = set()
         """The soft bounds broken at the last ``watch`` (logged when they appear and when they clear)."""
         self.soft_dt: set[str] = set()
+        self.active = 0.0
+        """Active liquid particles at the last ``check``."""
         dev = model.device
-        self.table = wp.zeros((len(SLOTS), 4), dtype=wp.float64, device=dev)
+        self.table = wp.zeros((len(SLOTS) + 1, 4), dtype=wp.float64, device=dev)
         self.everything = wp.zeros(1, dtype=wp.int32, device=dev)
         """The mask argument of arrays checked in full (``use_mask = 0``)."""
         self.t_min, self.t_max = (float(t) for t in FORMULA_TEMPERATURE_RANGE_K)
@@ -362,7 +418,7 @@ class PhysicalBounds:
         m = self.model
         if m.air is None and m.liquid is None and m.rigids is None and m.surface is None:
             return []  # nothing monitored: no kernel, no read
-        m.launcher.launch("monitors", reset_table, len(SLOTS), [self.table])
+        m.launcher.launch("monitors", reset_table, len(SLOTS) + 1, [self.table])
         air = m.air
         if air is not None:
             flag = air.cell_flag.flatten()
@@ -386,9 +442,13 @@ class PhysicalBounds:
         if liq is not None and liq.capacity > 0:
             act = liq.particle_active
             geometry = [liq.shapes.shapes, liq.shapes.count, liq.domain_lo, liq.domain_hi]
-            tolerance = [INSIDE_RIGID_TOLERANCE * liq.spacing, liq.support_radius]
+            tolerance = [
+                INSIDE_RIGID_TOLERANCE * liq.spacing,
+                liq.support_radius,
+                ON_BOX_TOLERANCE * liq.spacing,
+            ]
             slots = wp.vec4i(*(INDEX[k] for k in PARTICLE_SLOTS))
-            args = [act, liq.particle_x, liq.particle_v, *geometry, *tolerance, slots]
+            args = [act, liq.particle_x, liq.particle_v, *geometry, *tolerance, slots, INDEX["on_box"]]
             self._launch(check_particles, liq.capacity, args)
             self._mass(liq.particle_mass, "m", liq.base_mass, act, 1)
             self._temperature(liq.particle_temperature, "t", act, 1)
@@ -399,9 +459,14 @@ class PhysicalBounds:
             self._mass(surf.texel_mass, "tm", self.texel_scale)
             self._temperature(surf.texel_temperature, "tt")
         table = self.table.numpy()
+        on_box, active = table[INDEX["on_box"]], table[ACTIVE_ROW, COUNT]
+        self.active = float(active)
+        if on_box[COUNT] > ON_BOX_FRACTION * active:  # a pile, not a splash: gross
+            table[INDEX["box_pile"]] = on_box
+            table[INDEX["on_box"], COUNT] = 0.0
         out = [
             Breach(slot, int(row[COUNT]), float(row[LOW]), float(row[HIGH]), int(row[FIRST]))
-            for slot, row in zip(SLOTS, table, strict=True)
+            for slot, row in zip(SLOTS, table[: len(SLOTS)], strict=True)
             if row[COUNT] > 0
         ]
         out.sort(key=lambda b: not b.slot.gross)
@@ -432,12 +497,31 @@ class PhysicalBounds:
             self.log(f"{at}: physical bound holds again: {key} is within the liquid's stability bound")
             self.soft_dt.discard(key)
 
+    def _safeguard_rate(self, at: str, steps: int) -> PhysicalBoundError | None:
+        """The position safeguard's corrections since the last record (``boundary_corrections``) per
+        particle-step; above ``SAFEGUARD_RATE`` the liquid is no longer held by its boundary."""
+        liquid = self.model.liquid
+        if liquid is None or steps <= 0 or self.active <= 0:
+            return None
+        moved = float(liquid.corrections.numpy()[0])
+        rate = moved / (self.active * steps)
+        if rate <= SAFEGUARD_RATE:
+            return None
+        return PhysicalBoundError(
+            f"liquid held by the position safeguard, not the pressure boundary (boundary_corrections): "
+            f"{moved:.0f} corrections in {steps} step(s) of {self.active:.0f} particles, {100 * rate:.3g} % "
+            f"of particle-steps (allowed: {100 * SAFEGUARD_RATE:g} %; a fixed time.dt_s above the stable "
+            f"step?) at {at}"
+        )
+
     def watch(
-        self, step: int, time: float, fixed_dt: float | None = None
+        self, step: int, time: float, fixed_dt: float | None = None, steps: int = 0
     ) -> tuple[dict[str, float], PhysicalBoundError | None]:
         """``check``, then: the diagnostic counts, a run-log line for each soft bound that broke or holds
         again since the last watch, and the error to raise for a gross breach (None if there is none).
-        ``fixed_dt``: the dt of a run without adaptive time steps, checked against the liquid's bound."""
+        ``fixed_dt``: the dt of a run without adaptive time steps, checked against the liquid's bound;
+        ``steps``: the steps since the last scheduled record, over which the safeguard's corrections are
+        counted (0: not checked)."""
         breaches = self.check()
         at = f"step {step}, t = {time:.6g} s"
         self._fixed_dt_above_liquid_bound(at, fixed_dt)
@@ -457,6 +541,8 @@ class PhysicalBounds:
         if gross:
             more = f" (and {len(gross) - 1} more bound(s))" if len(gross) > 1 else ""
             error = PhysicalBoundError(f"{gross[0].describe()}{more} at {at}")
+        elif steps > 0:
+            error = self._safeguard_rate(at, steps)
         return self.counts(breaches), error
 
     def stop_on_gross(self, step: int, time: float) -> None:

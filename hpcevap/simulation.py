@@ -198,7 +198,10 @@ class Simulation:
         if self.records and self.records[-1]["step"] == float(self.step_count):
             return self.records[-1]
         rec = self.collect() if scheduled else self.collect_for_check()
-        counts, gross = self.monitors.watch(self.step_count, self.time, None if self.adaptive else self.dt)
+        since = next((r["step"] for r in reversed(self.records) if r["_scheduled"] == 1.0), 0.0)
+        steps = self.step_count - int(since) if scheduled and self.records else 0
+        fixed = None if self.adaptive else self.dt
+        counts, gross = self.monitors.watch(self.step_count, self.time, fixed, steps)
         rec.update(counts)
         rec["_scheduled"] = 1.0 if scheduled else 0.0
         self.records.append(rec)

@@ -72,6 +72,11 @@ MONITOR_VARIABLES: dict[str, dict[str, str]] = {
         "units": "1",
         "long_name": "active liquid particles outside the domain box at the monitor check (gross)",
     },
+    "bound_particles_on_domain_box": {
+        "units": "1",
+        "long_name": "active liquid particles on a face of the domain box, where the position safeguard puts "
+        "what left it, at the monitor check (gross above 1 % of the liquid)",
+    },
     "bound_particles_inside_rigids": {
         "units": "1",
         "long_name": "active liquid particles whose centre lies inside a rigid body at the monitor check",

@@ -184,3 +184,43 @@ def test_each_bound_counts_exactly_what_breaks_it(device: str) -> None:
     assert found["liquid temperature <= 0 K"].slot.gross
     assert found["negative particle mass"].first == active[3]
     assert len(found) == 4
+
+
+def test_liquid_piled_on_the_domain_box_is_gross_a_splash_is_not(tmp_path: Path) -> None:
+    """The safeguard puts a particle that left the box back onto its face: a few there are a splash (soft),
+    more than ON_BOX_FRACTION of the liquid is an explosion reported as nothing outside (gross)."""
+    from hpcevap.monitors import ON_BOX_FRACTION, PhysicalBounds
+
+    scene = load_scene(SCENES / "hydrostatic.toml", ["liquid.particle_spacing_m=0.01"])
+    model = Model.from_scene(scene, "cpu")
+    bounds = PhysicalBounds(model)
+    liq = model.liquid
+    active = np.flatnonzero(liq.particle_active.numpy())
+    assert bounds.watch(0, 0.0)[1] is None and bounds.active == len(active)
+    top = float(liq.domain_hi[2])
+    x = liq.particle_x.numpy()
+    x[active[0], 2] = top  # where clamp_axis puts a particle that left through the lid
+    liq.particle_x.assign(x)
+    counts, error = bounds.watch(1, 0.1)
+    assert error is None and counts["bound_particles_on_domain_box"] == 1  # 1 of ~150: a splash
+    n = int(ON_BOX_FRACTION * len(active)) + 1  # just above the share
+    x[active[:n], 2] = top
+    liq.particle_x.assign(x)
+    counts, error = bounds.watch(2, 0.2)
+    assert counts["bound_particles_on_domain_box"] == n
+    assert error is not None and "liquid piled on the domain box" in str(error) and "at step 2" in str(error)
+
+
+def test_fixed_dt_above_the_stable_step_stops_before_complete(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 9 item 5: drop_notex (test resolution) at its 4 ms dt with time.adaptive = false, 8 times the
+    liquid's stable step, blows the drop apart; the safeguard's correction rate stops it at the first
+    record."""
+    drop = [str(SCENES / "drop_notex.toml"), "--set", "air.cell_size_m=0.008"]
+    drop += ["--set", "liquid.particle_spacing_m=0.001", "--set", "time.adaptive=false"]
+    rc, err = _cli(capsys, *drop, "--out", str(tmp_path / "run"), "--steps", "12")
+    line = err.strip().splitlines()[-1]
+    assert rc == 3 and "boundary_corrections" in line and "at step 10, t = 0.04 s" in line, err
+    ds = xr.open_dataset(tmp_path / "run" / "diagnostics.nc", decode_times=False)
+    assert ds.attrs["status"] == "failed"

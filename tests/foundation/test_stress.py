@@ -28,11 +28,7 @@ def small_map(tmp_path_factory) -> tuple[Path, list[dict]]:
     return out, stress.stress(out, size="small", device="cpu", timeout=TIMEOUT_S)
 
 
-KNOWN_OPEN = {
-    "dt_hydrostatic_fixed__8x": "issue 9 item 5: with time.adaptive = false above the SPH bound the liquid "
-    "explodes, the safeguard clamps it onto the domain box and the run ends 'complete'; the runtime monitors "
-    "must stop it (exit 3)",
-}
+KNOWN_OPEN: dict[str, str] = {}
 """Cases the map shows failing today, each for a bug owned elsewhere. Remove an entry when its fix lands:
 the case must then classify as stable or clear_abort, and an entry whose case passes fails this test."""
 
