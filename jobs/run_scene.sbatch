@@ -22,10 +22,33 @@ scene=${1:?usage: sbatch jobs/run_scene.sbatch SCENE RUN_DIR [hpcevap options]}
 out=${2:?usage: sbatch jobs/run_scene.sbatch SCENE RUN_DIR [hpcevap options]}
 shift 2
 hpcevap=${HPCEVAP:-hpcevap}
-resume=()
-[[ -f $out/checkpoint.h5 ]] && resume=(--resume)
+# --overwrite replaces an earlier run only once this job's run has written its first record; a SIGTERM
+# before that (or a requeue after a node failure) restores the earlier run, whose checkpoint.h5 a requeued
+# segment must not resume. So the first segment notes which diagnostics.nc the earlier run had (inode and
+# mtime, kept by hpcevap's move aside and back) in $pending; while that file is still the one there, every
+# segment starts afresh with --overwrite; once it has changed, this job's run owns the directory and later
+# segments resume it.
+args=() overwrite=0
+for a in "$@"; do
+  if [[ $a == --overwrite ]]; then overwrite=1; else args+=("$a"); fi
+done
+pending=$out/.hpcevap-sbatch-overwrite
+identity() { stat -c '%i %y' "$out/diagnostics.nc" 2>/dev/null; }
+if ((overwrite)) && [[ ${SLURM_RESTART_COUNT:-0} -eq 0 ]]; then
+  if [[ -f $out/diagnostics.nc ]]; then identity >"$pending"; else rm -f "$pending"; fi
+fi
+mode=()
+if [[ -f $pending && "$(identity)" == "$(cat "$pending")" ]]; then
+  mode=(--overwrite)  # the earlier run is still there: this job's run has not begun
+elif [[ -f $out/checkpoint.h5 ]]; then
+  rm -f "$pending"
+  mode=(--resume)
+elif ((overwrite)); then
+  rm -f "$pending"
+  mode=(--overwrite)  # nothing to resume (a SIGTERM during set-up of a run into an empty directory)
+fi
 # Run in the background so that the batch shell receives the signal and passes it on.
-"$hpcevap" run "$scene" --device "${HPCEVAP_DEVICE:-best}" --out "$out" --quiet "${resume[@]}" "$@" &
+"$hpcevap" run "$scene" --device "${HPCEVAP_DEVICE:-best}" --out "$out" --quiet "${mode[@]}" "${args[@]}" &
 pid=$!
 trap 'kill -TERM $pid 2>/dev/null' TERM
 wait $pid; status=$?
@@ -35,4 +58,5 @@ if [[ $status -eq 75 ]]; then
   scontrol requeue "${SLURM_JOB_ID}"
   exit 0
 fi
+[[ -f $pending && "$(identity)" != "$(cat "$pending")" ]] && rm -f "$pending"  # the run replaced it
 exit $status

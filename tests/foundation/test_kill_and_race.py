@@ -125,6 +125,55 @@ def test_batch_script_requeues_on_75_and_resumes_from_a_checkpoint(tmp_path: Pat
     assert "--resume" in (tmp_path / "args").read_text()
 
 
+def test_batch_script_overwrite_requeued_in_setup_does_not_resume_the_earlier_run(tmp_path: Path) -> None:
+    """``--overwrite`` and a SIGTERM during set-up: hpcevap restores the earlier run and exits 75; the
+    requeued segment (SLURM_RESTART_COUNT = 1) finds the earlier run's checkpoint.h5 and must start this
+    job's run again with --overwrite, not resume the earlier one; once this job's run has replaced
+    diagnostics.nc, the next segment resumes it."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "hpcevap"
+    # FAKE_REPLACE: the run got past its first record (a new diagnostics.nc, as hpcevap writes it: renamed
+    # over the old name); otherwise it leaves the directory as it was (an earlier run moved aside and back)
+    fake.write_text(
+        f'#!/bin/sh\necho "$@" > {tmp_path}/args\n'
+        'if [ -n "$FAKE_REPLACE" ]; then echo new > "$FAKE_OUT/.d.tmp" && mv "$FAKE_OUT/.d.tmp" '
+        '"$FAKE_OUT/diagnostics.nc"; echo new > "$FAKE_OUT/checkpoint.h5"; fi\n'
+        "exit ${FAKE_STATUS}\n"
+    )
+    (bin_dir / "scontrol").write_text(f'#!/bin/sh\necho "$@" >> {tmp_path}/scontrol\n')
+    for p in bin_dir.iterdir():
+        p.chmod(0o755)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "diagnostics.nc").write_text("earlier")
+    (out / "checkpoint.h5").write_text("earlier")
+    env = dict(os.environ, HPCEVAP=str(fake), PATH=f"{bin_dir}:{os.environ['PATH']}", SLURM_JOB_ID="77")
+    env["FAKE_OUT"] = str(out)
+    env.pop("SLURM_RESTART_COUNT", None)
+    script = ["bash", str(ROOT / "jobs" / "run_scene.sbatch"), str(SCENE), str(out), "--overwrite"]
+
+    def segment(restart: int | None, status: int, replace: bool = False) -> list[str]:
+        e = {**env, "FAKE_STATUS": str(status), "FAKE_REPLACE": "1" if replace else ""}
+        if restart is not None:
+            e["SLURM_RESTART_COUNT"] = str(restart)
+        proc = subprocess.run(script, env=e, capture_output=True, text=True)
+        assert proc.returncode == (0 if status == 75 else status), proc.stderr
+        return (tmp_path / "args").read_text().split()
+
+    args = segment(None, 75)  # SIGTERM in set-up: the earlier run is back
+    assert "--overwrite" in args and "--resume" not in args
+    args = segment(1, 75)  # again in set-up on the requeue: still this job's fresh start
+    assert "--overwrite" in args and "--resume" not in args
+    assert (out / "checkpoint.h5").read_text() == "earlier"
+    args = segment(2, 75, replace=True)  # past the first record, then the time limit: a checkpoint of ours
+    assert "--overwrite" in args and "--resume" not in args
+    args = segment(3, 0)
+    assert "--resume" in args and "--overwrite" not in args
+    assert (tmp_path / "scontrol").read_text().split() == ["requeue", "77"] * 3
+    assert sorted(p.name for p in out.iterdir()) == ["checkpoint.h5", "diagnostics.nc"]  # no note left
+
+
 # -- a closed stdout -----------------------------------------------------------------------------------------
 def test_a_closed_stdout_never_fails_the_run(tmp_path: Path) -> None:
     """``hpcevap run ... | head -1``, with a SIGUSR1 after the pipe closed (its log line goes nowhere)."""
