@@ -40,7 +40,8 @@ class ExchangeConfig(Section):
     particles)."""
     removal_weight: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.02
     """A particle whose weight w = m / base_mass falls below this (and did not merge) hands its mass, momentum
-    and heat to its heaviest neighbour of at least this weight; with no such neighbour it becomes vapour in
+    and heat to its heaviest neighbour of at least this weight that stays within the receiver bound
+    (``exchange.adjust.receiver_max_weight``, 1.031 by default); with no such neighbour it becomes vapour in
     its air cells once they can supply its latent heat within 1 K (hpcevap.exchange.adjust); 0 = off."""
     adjust_radius_factor: PositiveFloat = 1.0
     """Neighbour radius for merging and redistribution, in units of the SPH support radius."""

@@ -15,14 +15,21 @@ lower index of the pair does all the writing (``apply_pairs``), so each particle
   mass, momentum and heat are conserved either way.
 - Light particles (w < ``removal_weight``, an addition: the paper notes that very small particles penetrate
   rigids, §8) that did not merge above are handled after the pairs, in two steps:
-  1. Forced merge (``donate_light_particles``, ``apply_donations``): a light particle with a liquid
-     neighbour of weight >= removal_weight within the radius hands its whole mass, momentum, heat (m C T,
-     one heat capacity) and area to the heaviest such neighbour (ties: lower index; the heaviest, so that
-     the Eq. 18 shift of the receiver's position is smallest). The receiver takes the Eq. 18 mass-weighted
-     x, v, T; its weight may end above 1 by the donors' weights (< removal_weight each). Receivers are
-     never donors (they are not light), so the choice reads no value that another thread writes; a receiver
-     may take several donors, whose m, m x, m v, m T are summed by float64 atomics into a per-receiver
-     accumulator that a second kernel applies and clears. Nothing becomes vapour: no latent heat.
+  1. Forced merge (``choose_receivers``, ``donate_light_particles``, ``apply_donations``): a light particle
+     with a liquid neighbour of weight >= removal_weight within the radius hands its whole mass, momentum,
+     heat (m C T, one heat capacity) and area to the heaviest such neighbour that it alone leaves within
+     the receiver bound (ties: lower index; the heaviest, so that the Eq. 18 shift of the receiver's
+     position is smallest). The receiver takes the Eq. 18 mass-weighted x, v, T. A receiver may be chosen
+     by several donors; it takes them in index order while its weight stays within the bound
+     (``receiver_max_weight``: the density a heavier particle adds at itself, (w - 1) W(0), within the
+     pressure solver's tolerance of the rest density), and the later ones stay light this step (they find
+     another receiver, or become vapour, or try again). Without the bound, thresholds near 1 made most of
+     a drop light at once and left receivers near weight 2: the drop exploded (docs/stability.md). Each
+     donor decides alone, from masses and indices that no thread of that kernel writes (its receiver's
+     other donors are found by a neighbour query around the receiver), so the outcome is the same on every
+     device and thread order; the accepted m, m x, m v, m T are summed by float64 atomics into a
+     per-receiver accumulator that a third kernel applies and clears, and there the donors are emptied.
+     Nothing becomes vapour: no latent heat.
   2. Removal into the air (``removal_heat_demand``, ``remove_light_particles``) of a light particle with no
      such neighbour that touches air. Turning the liquid into vapour at once needs its latent heat L m.
      The particle's own heat above the triple point, m C (T_i - 273.16 K), pays first (the floor of the
@@ -43,17 +50,30 @@ lower index of the pair does all the writing (``apply_pairs``), so each particle
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
 from hpcevap.air.sampling import AirGridView
 from hpcevap.exchange.evaporation import T_FLOOR_K
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.liquid.initial import lattice_sum
+from hpcevap.liquid.kernels import cubic_w_np
 
 REMOVAL_MAX_COOLING_K = 1.0
 """The most one step's removals of light particles may cool a receiving air cell [K] (module docstring)."""
 
 DONATION_COLUMNS = 9
 """Per-receiver float64 accumulator: m, m x (3), m v (3), m T, area."""
+
+
+def receiver_max_weight(spacing: float, support_radius: float, pressure_tolerance: float) -> float:
+    """Largest weight a forced merge may leave a receiver at: in a filled lattice of weight-1 particles a
+    particle of weight w raises the SPH density at itself by (w - 1) W(0) base masses, a share
+    (w - 1) W(0) / sum_j W_ij of the rest density; kept within ``liquid.pressure_tolerance`` it is a
+    density error the pressure solver tolerates anyway. At the default support radius of 2 spacings
+    W(0) / sum_j W_ij = 0.318, so the bound is 1 + 0.01 / 0.318 = 1.031."""
+    share = float(cubic_w_np(np.zeros(1), support_radius)[0]) / lattice_sum(spacing, support_radius)
+    return 1.0 + pressure_tolerance / share
 
 
 @wp.kernel
@@ -174,23 +194,20 @@ def apply_pairs(
 
 
 @wp.kernel
-def donate_light_particles(
+def choose_receivers(
     grid: wp.uint64,
     particle_x: wp.array(dtype=wp.vec3),
     radius: float,
     removal_mass: wp.float64,
-    particle_v: wp.array(dtype=wp.vec3),
+    max_mass: wp.float64,
     particle_mass: wp.array(dtype=wp.float64),
-    particle_temperature: wp.array(dtype=wp.float32),
     particle_active: wp.array(dtype=wp.int32),
-    particle_area: wp.array(dtype=wp.float32),
-    donation: wp.array2d(dtype=wp.float64),
-    merged: wp.array(dtype=wp.int32),
+    receiver: wp.array(dtype=wp.int32),
 ):
-    """Forced merge, first half: a light particle adds its m, m x, m v, m T, area to the accumulator of its
-    heaviest non-light neighbour and is deactivated. Only donors write particle arrays (their own slot); a
-    receiver has m >= removal_mass, which no donor's slot ever has, so reads of other slots are race-free."""
+    """Forced merge, first kernel: each light particle's heaviest non-light neighbour that it alone keeps
+    within ``max_mass`` (-1: none). Reads only; writes its own slot of ``receiver``."""
     i = wp.tid()
+    receiver[i] = -1
     m = particle_mass[i]
     if particle_active[i] == 0 or m <= wp.float64(0.0) or m >= removal_mass:
         return
@@ -202,36 +219,80 @@ def donate_light_particles(
     while wp.hash_grid_query_next(q, j):
         if j != i and particle_active[j] != 0 and wp.length(particle_x[j] - x) <= radius:
             m_j = particle_mass[j]
-            if m_j >= removal_mass and (m_j > best_m or (m_j == best_m and j < best)):
+            fits = m_j + m <= max_mass
+            if fits and m_j >= removal_mass and (m_j > best_m or (m_j == best_m and j < best)):
                 best = j
                 best_m = m_j
-    if best < 0:
+    receiver[i] = best
+
+
+@wp.kernel
+def donate_light_particles(
+    grid: wp.uint64,
+    particle_x: wp.array(dtype=wp.vec3),
+    radius: float,
+    max_mass: wp.float64,
+    particle_v: wp.array(dtype=wp.vec3),
+    particle_mass: wp.array(dtype=wp.float64),
+    particle_temperature: wp.array(dtype=wp.float32),
+    particle_area: wp.array(dtype=wp.float32),
+    receiver: wp.array(dtype=wp.int32),
+    donation: wp.array2d(dtype=wp.float64),
+    donated: wp.array(dtype=wp.int32),
+):
+    """Forced merge, second kernel: a light particle joins its receiver if the receiver's mass plus all
+    donors of that receiver up to its own index stays within ``max_mass`` (its fellow donors are within the
+    radius of the receiver), and then adds its m, m x, m v, m T, area to the receiver's accumulator and marks
+    itself in ``donated``. Writes no particle array: every donor reads the masses of the others."""
+    i = wp.tid()
+    r = receiver[i]
+    if r < 0:
         return
+    xr = particle_x[r]
+    m = particle_mass[i]
+    total = particle_mass[r] + m
+    q = wp.hash_grid_query(grid, xr, radius)
+    k = int(0)  # noqa: UP018 (Warp: a variable changed inside a dynamic loop must not be a literal)
+    while wp.hash_grid_query_next(q, k):
+        if k < i and receiver[k] == r and wp.length(particle_x[k] - xr) <= radius:
+            total += particle_mass[k]
+    if total > max_mass:
+        return
+    x = particle_x[i]
     v = particle_v[i]
-    wp.atomic_add(donation, best, 0, m)
+    wp.atomic_add(donation, r, 0, m)
     for d in range(3):
-        wp.atomic_add(donation, best, 1 + d, m * wp.float64(x[d]))
-        wp.atomic_add(donation, best, 4 + d, m * wp.float64(v[d]))
-    wp.atomic_add(donation, best, 7, m * wp.float64(particle_temperature[i]))
-    wp.atomic_add(donation, best, 8, wp.float64(particle_area[i]))
-    particle_mass[i] = wp.float64(0.0)
-    particle_v[i] = wp.vec3(0.0)
-    particle_area[i] = 0.0
-    particle_active[i] = 0
-    wp.atomic_add(merged, 0, 1)
+        wp.atomic_add(donation, r, 1 + d, m * wp.float64(x[d]))
+        wp.atomic_add(donation, r, 4 + d, m * wp.float64(v[d]))
+    wp.atomic_add(donation, r, 7, m * wp.float64(particle_temperature[i]))
+    wp.atomic_add(donation, r, 8, wp.float64(particle_area[i]))
+    donated[i] = 1
 
 
 @wp.kernel
 def apply_donations(
     donation: wp.array2d(dtype=wp.float64),
+    donated: wp.array(dtype=wp.int32),
     particle_x: wp.array(dtype=wp.vec3),
     particle_v: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_temperature: wp.array(dtype=wp.float32),
+    particle_active: wp.array(dtype=wp.int32),
     particle_area: wp.array(dtype=wp.float32),
+    merged: wp.array(dtype=wp.int32),
 ):
-    """Forced merge, second half: Eq. 18 with all donors of a receiver at once, in float64; clears the row."""
+    """Forced merge, third kernel: a donor is emptied and deactivated; a receiver takes Eq. 18 with all its
+    donors at once, in float64. Donors and receivers are different particles, each thread writes its own;
+    clears ``donated`` and the row."""
     i = wp.tid()
+    if donated[i] != 0:
+        donated[i] = 0
+        particle_mass[i] = wp.float64(0.0)
+        particle_v[i] = wp.vec3(0.0)
+        particle_area[i] = 0.0
+        particle_active[i] = 0
+        wp.atomic_add(merged, 0, 1)
+        return
     given = donation[i, 0]
     if given <= wp.float64(0.0):
         return

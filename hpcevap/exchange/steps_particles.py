@@ -121,20 +121,35 @@ def particle_adjustment(x: Any) -> None:
         # the air can pay their latent heat (hpcevap.exchange.adjust).
         L.launch(
             ph,
-            adjust.donate_light_particles,
+            adjust.choose_receivers,
             q.capacity,
             [
                 x.grid.id,
                 q.particle_x,
                 radius,
                 light,
+                x.receiver_max_mass,
+                q.particle_mass,
+                q.particle_active,
+                x.receiver,
+            ],
+        )
+        L.launch(
+            ph,
+            adjust.donate_light_particles,
+            q.capacity,
+            [
+                x.grid.id,
+                q.particle_x,
+                radius,
+                x.receiver_max_mass,
                 q.particle_v,
                 q.particle_mass,
                 q.particle_temperature,
-                q.particle_active,
                 q.particle_area,
+                x.receiver,
                 x.donation,
-                x.particles_merged,
+                x.donated,
             ],
         )
         L.launch(
@@ -143,11 +158,14 @@ def particle_adjustment(x: Any) -> None:
             q.capacity,
             [
                 x.donation,
+                x.donated,
                 q.particle_x,
                 q.particle_v,
                 q.particle_mass,
                 q.particle_temperature,
+                q.particle_active,
                 q.particle_area,
+                x.particles_merged,
             ],
         )
         pairs = [x.particle_pair_cell, x.particle_pair_weight]

@@ -29,7 +29,7 @@ from hpcevap.air.sampling import air_grid_view
 from hpcevap.config import LoadedScene
 from hpcevap.constants import LATENT_HEAT_VAPORIZATION
 from hpcevap.exchange import boiling, steps
-from hpcevap.exchange.adjust import DONATION_COLUMNS, REMOVAL_MAX_COOLING_K
+from hpcevap.exchange.adjust import DONATION_COLUMNS, REMOVAL_MAX_COOLING_K, receiver_max_weight
 from hpcevap.exchange.neighbors import PAIRS, static_stencil
 from hpcevap.exchange.scan import InclusiveScan
 from hpcevap.launch import KernelLauncher
@@ -171,6 +171,13 @@ class ExchangeSystem(System):
             # Light-particle handling (hpcevap.exchange.adjust): per-receiver donations and per-cell latent
             # heat demand, both zero between steps (their consumers clear them).
             self.donation = wp.zeros((liquid.capacity, DONATION_COLUMNS), dtype=wp.float64, device=dev)
+            self.receiver = wp.zeros(liquid.capacity, dtype=wp.int32, device=dev)
+            self.donated = wp.zeros(liquid.capacity, dtype=wp.int32, device=dev)
+            lc = liquid.cfg
+            self.receiver_max_mass = wp.float64(
+                receiver_max_weight(liquid.spacing, liquid.support_radius, lc.pressure_tolerance)
+                * liquid.base_mass
+            )
             self.cell_removal_demand = z3()
             self.removal_max_cell_heat = wp.float64(
                 REMOVAL_MAX_COOLING_K * air.air_density * air.cell_volume * air.air_heat_capacity

@@ -11,8 +11,10 @@ from hpcevap.exchange.adjust import (
     DONATION_COLUMNS,
     apply_donations,
     apply_pairs,
+    choose_receivers,
     donate_light_particles,
     propose_partners,
+    receiver_max_weight,
     removal_heat_demand,
     remove_light_particles,
 )
@@ -135,6 +137,7 @@ def adjust(
     latent=2.0,
     heat_c=0.0,
     max_cell_heat=1e30,
+    max_weight=None,
 ):
     """The launches of steps.particle_adjustment on synthetic arrays; with a grid, also the removal into the
     air (returning the cells' heat and demand before they are applied)."""
@@ -157,13 +160,21 @@ def adjust(
     )
     pair_merges = int(merged.numpy()[0])
     donation = wp.zeros((n, DONATION_COLUMNS), dtype=wp.float64, device=DEVICE)
+    receiver, donated = (wp.zeros(n, dtype=wp.int32, device=DEVICE) for _ in range(2))
+    w_max = receiver_max_weight(1.0, 2.0, 0.01) if max_weight is None else max_weight  # the default liquid
+    cap = wp.float64(w_max * base_mass)
+    wp.launch(
+        choose_receivers, dim=n, inputs=[hg.id, xs, radius, light, cap, pm, act, receiver], device=DEVICE
+    )
     wp.launch(
         donate_light_particles,
         dim=n,
-        inputs=[hg.id, xs, radius, light, pv, pm, pt, act, area, donation, merged],
+        inputs=[hg.id, xs, radius, cap, pv, pm, pt, area, receiver, donation, donated],
         device=DEVICE,
     )
-    wp.launch(apply_donations, dim=n, inputs=[donation, xs, pv, pm, pt, area], device=DEVICE)
+    wp.launch(
+        apply_donations, dim=n, inputs=[donation, donated, xs, pv, pm, pt, act, area, merged], device=DEVICE
+    )
     out = dict(
         x=xs.numpy(),
         m=pm.numpy(),
@@ -174,6 +185,7 @@ def adjust(
         merged=pair_merges,
         forced=int(merged.numpy()[0]) - pair_merges,
         donation=donation.numpy(),
+        donated=donated.numpy(),
     )
     if grid is not None:
         pc, pw = pairs_for(grid, x)
@@ -301,6 +313,41 @@ def test_light_particle_gives_its_mass_momentum_and_heat_to_its_heaviest_neighbo
         assert out["area"][r] == len(d)  # areas add up (1 each) until the liquid recomputes them
     assert out["m"].sum() == pytest.approx(mass.sum(), rel=1e-15)
     np.testing.assert_allclose((out["m"][:, None] * out["v"]).sum(0), (mass[:, None] * v).sum(0), atol=1e-6)
+
+
+def test_forced_merge_keeps_receivers_within_the_bound_and_conserves_mass_and_heat():
+    """docs/stability.md: drop_notex with removal_weight 0.9999999 made most of the drop light at once and
+    the forced merge left receivers near weight 2. Here a dense cloud where most particles are light: no
+    receiver may end above the bound, mass and heat (sum m C T, one C) are conserved to float64 / float32
+    rounding, and donors are taken in index order whatever the thread order."""
+    rng = np.random.default_rng(11)
+    n = 400
+    x = rng.uniform(0.0, 4.0, (n, 3))
+    # 70 % light (below 0.9999999), several per heavy neighbour: unbounded, receivers would reach ~1.1
+    mass = np.where(rng.random(n) < 0.7, rng.uniform(0.005, 0.04, n), 1.0)
+    v = rng.normal(size=(n, 3))
+    t = rng.uniform(280.0, 360.0, n)
+    w_max = receiver_max_weight(1.0, 2.0, 0.01)
+    out = adjust(x, mass, v, t, removal=0.9999999, swap=False, radius=1.0)
+    assert out["forced"] > 10  # the path under test acted
+    loose = adjust(x, mass, v, t, removal=0.9999999, swap=False, radius=1.0, max_weight=2.0)
+    assert loose["m"].max() > 1.05  # without the bound (the old forced merge) receivers go above it
+    assert out["m"].max() <= w_max * (1.0 + 1e-15), out["m"].max()
+    assert np.all(out["donated"] == 0) and np.all(out["donation"] == 0.0)  # scratch cleared for the next step
+    keep = out["active"] == 1
+    assert np.all(out["m"][~keep] == 0.0) and (~keep).sum() == out["merged"] + out["forced"]
+    # mass: float64 sums of the same numbers in another order (1e-15 of the total)
+    assert abs(out["m"].sum() - mass.sum()) <= 1e-15 * mass.sum() * 10
+    # heat m C T with one C: float32 temperatures of the receivers (1e-7 relative)
+    np.testing.assert_allclose((out["m"] * out["t"]).sum(), (mass * t.astype(np.float32)).sum(), rtol=1e-6)
+    np.testing.assert_allclose((out["m"][:, None] * out["v"]).sum(0), (mass[:, None] * v).sum(0), atol=1e-4)
+    # Several donors of one receiver, apart from each other (no pair merges: 0.999 + any of them > 1): in
+    # index order 1 and 2 fit (1.029 <= 1.031); 3 would fit alone but comes after them and stays light.
+    x = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.0, 0.5, 0.0]])
+    mass = [0.999, 0.01, 0.02, 0.005]
+    out = adjust(x, mass, np.zeros((4, 3)), [300.0] * 4, removal=0.5, swap=False, radius=0.6)
+    assert out["merged"] == 0 and out["active"].tolist() == [1, 0, 0, 1]
+    assert out["m"][0] == pytest.approx(1.029, rel=1e-15) and out["m"][3] == 0.005
 
 
 def test_zero_mass_particles_neither_merge_nor_become_nan():
