@@ -198,7 +198,7 @@ class Simulation:
         if self.records and self.records[-1]["step"] == float(self.step_count):
             return self.records[-1]
         rec = self.collect() if scheduled else self.collect_for_check()
-        since = next((r["step"] for r in reversed(self.records) if r["_scheduled"] == 1.0), 0.0)
+        since = next((r["step"] for r in reversed(self.records) if r.get("_scheduled", 1.0) == 1.0), 0.0)
         steps = self.step_count - int(since) if scheduled and self.records else 0
         fixed = None if self.adaptive else self.dt
         counts, gross = self.monitors.watch(self.step_count, self.time, fixed, steps)
