@@ -28,6 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
+from hpcevap.launch import KernelLauncher
 from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 
 NEIGHBOUR_HEADROOM = 1.6
@@ -135,17 +136,17 @@ def mask_cells(size_m: Sequence[float], h: float) -> tuple[tuple[int, int, int],
 
 
 def make_mask(
-    boundary_x: wp.array | None, lo: np.ndarray, size_m: Sequence[float], h: float, device: wp.context.Device
+    boundary_x: wp.array | None, lo: np.ndarray, size_m: Sequence[float], h: float, launcher: KernelLauncher
 ) -> BoundaryMask:
     """The boundary mask over the box [lo, lo + size] (no boundary: one unmarked cell, never near)."""
     m = BoundaryMask()
     dims, cell = mask_cells(size_m, h) if boundary_x is not None else ((1, 1, 1), float(h))
-    m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=device)
+    m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=launcher.device)
     m.lo = wp.vec3(*np.asarray(lo, np.float64))
     m.inv_cell = 1.0 / cell
     m.nx, m.ny, m.nz = dims
     if boundary_x is not None and boundary_x.shape[0] > 0:
-        wp.launch(mark_mask_kernel, boundary_x.shape[0], [boundary_x, h, m], device=device)
+        launcher.launch("liquid.setup", mark_mask_kernel, boundary_x.shape[0], [boundary_x, h, m])
     return m
 
 

@@ -135,7 +135,7 @@ class LiquidSystem(System):
         rigid_spacing = rigids.spacing_m if self.rigid_count else None
         self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
         self.boundary_mask = make_mask(
-            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, dev
+            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, launcher
         )
         """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
         self.neighbour_overflows = wp.zeros(1, dtype=wp.int32, device=dev)
