@@ -40,7 +40,8 @@ TEST_RESOLUTION = {
     # liquid-only scenes: their shipped resolution, run to 2 s (their own runs stop earlier)
     "hydrostatic": ["time.stop_time_s=2.0"],
     "dam_break": ["time.stop_time_s=2.0", "liquid.stop_when_front_reaches_m=1.0"],
-    "drop_plate": ["time.stop_time_s=2.0", "liquid.particle_spacing_m=0.001"],
+    # drop_plate at its shipped 0.5 mm: its gamma = 5 and beta = 40 are set for it (at 1 mm the drop burst)
+    "drop_plate": ["time.stop_time_s=2.0"],
 }
 DURATION_S = 2.0
 
