@@ -72,13 +72,14 @@ stable step) 16 corrections in the first 10 steps of 142 particles (1.1 %), whil
 upwards and no particle has reached the box yet (6-93 % over 40 steps in the stability map, which found
 under 0.1 % at a quarter of a fixed dt that was still stable); hydrostatic at 4x and 8x dt 10-60 %."""
 
-ON_BOX_FRACTION = 0.01
+ON_BOX_FRACTION = 0.05
 """Share of the active liquid particles on the domain box above which the run stops (exit 3). Measured at
 the test resolutions (docs/run-safety.md, "Physical-bound monitors"): 0 particles on the box at every record
 of hydrostatic and drop_notex with the adaptive dt over 200 steps; with time.adaptive = false above the stable
 step, 3 % of hydrostatic's liquid at 8x dt and 9 % at 4x dt within the first steps of the explosion, then
-50-70 %. 1 % leaves room for a splash that reaches the box in a scene whose liquid is free to (a particle
-that flies off the plate onto the floor of drop's box is physics; a hundredth of the liquid there is not)."""
+50-70 % by step 10. A splash that leaves a plate is not an explosion: the shipped drop_plate (485 particles,
+2 s) has 5 particles (1.03 %) that flew off its 16 mm plate lying on the domain floor at 0.96 s. 5 % stops
+the exploding runs within ~10 steps and lets such splashes be soft breaches (logged, counted)."""
 
 NEGATIVE_MASS_TOLERANCE = 1.0e-9
 """A water mass counts as negative below -this times its array's scale (a cell's saturation vapour at 20 degC
