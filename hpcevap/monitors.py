@@ -63,14 +63,16 @@ ON_BOX_TOLERANCE = SAFEGUARD_CLEARANCE
 """A particle counts as on the domain box when its centre lies within this many spacings of a face (the
 safeguard puts it exactly on the face; the clearance it keeps from rigids is the scale of "on")."""
 
-SAFEGUARD_RATE = 0.01
+SAFEGUARD_RATE = 0.05
 """Largest share of particle-steps between two records in which the position safeguard may move a particle
 (out of a rigid or back into the domain) before the run stops (exit 3). The safeguard is a net under the
 pressure boundary: measured at the test resolutions, 0 corrections in 200 steps of hydrostatic and
 drop_notex with the adaptive dt; with time.adaptive = false, drop_notex at its default 4 ms (8 times its
 stable step) 16 corrections in the first 10 steps of 142 particles (1.1 %), while the drop is blown apart
-upwards and no particle has reached the box yet (6-93 % over 40 steps in the stability map, which found
-under 0.1 % at a quarter of a fixed dt that was still stable); hydrostatic at 4x and 8x dt 10-60 %."""
+upwards, then 6-93 % (stability map, which found under 0.1 % at a quarter of a fixed dt that was still
+stable); hydrostatic at 4x and 8x dt 10-60 %. A particle resting on the domain floor is put back every step:
+the shipped drop_plate's 5 splashed particles of 485 give 1.03 %, so the bound is the same 5 % as
+``ON_BOX_FRACTION``."""
 
 ON_BOX_FRACTION = 0.05
 """Share of the active liquid particles on the domain box above which the run stops (exit 3). Measured at

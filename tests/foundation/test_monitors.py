@@ -215,12 +215,12 @@ def test_fixed_dt_above_the_stable_step_stops_before_complete(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """Issue 9 item 5: drop_notex (test resolution) at its 4 ms dt with time.adaptive = false, 8 times the
-    liquid's stable step, blows the drop apart; the safeguard's correction rate stops it at the first
-    record."""
+    liquid's stable step, blows the drop apart; the monitors stop it (safeguard rate or the pile on the
+    domain box) within 40 steps instead of a `complete`."""
     drop = [str(SCENES / "drop_notex.toml"), "--set", "air.cell_size_m=0.008"]
     drop += ["--set", "liquid.particle_spacing_m=0.001", "--set", "time.adaptive=false"]
-    rc, err = _cli(capsys, *drop, "--out", str(tmp_path / "run"), "--steps", "12")
+    rc, err = _cli(capsys, *drop, "--out", str(tmp_path / "run"), "--steps", "40")
     line = err.strip().splitlines()[-1]
-    assert rc == 3 and "boundary_corrections" in line and "at step 10, t = 0.04 s" in line, err
+    assert rc == 3 and ("boundary_corrections" in line or "domain box" in line) and "at step" in line, err
     ds = xr.open_dataset(tmp_path / "run" / "diagnostics.nc", decode_times=False)
     assert ds.attrs["status"] == "failed"
