@@ -15,20 +15,9 @@ import pytest
 from hpcevap.cli import main
 from hpcevap.config import load_scene
 from hpcevap.config.base import DT_MAX_S, TEMPERATURE_MAX_K, TEMPERATURE_MIN_K
+from tests.foundation.test_config_errors import BASE  # the same tiny scene
 
 SCENES = Path(__file__).resolve().parents[2] / "configs" / "scenes"
-
-BASE = """\
-name = "tiny"
-rigid_particle_spacing_m = 0.01
-[domain]
-size_m = [0.2, 0.2, 0.2]
-[time]
-dt_s = 0.01
-steps = 2
-[air]
-cell_size_m = 0.05
-"""
 
 
 def _one_line_error(capsys, argv: list[str]) -> str:
