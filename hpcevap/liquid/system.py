@@ -27,7 +27,6 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
-from hpcevap.liquid.neighbor_list import build_density_kernel, grid_dims, make_lists, make_mask
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -37,8 +36,7 @@ SAFEGUARD_CLEARANCE = 0.05
 """The safeguard puts a particle this many spacings outside the rigid it was found in."""
 
 GRID_DIM = 128
-"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain;
-``neighbor_list.grid_dims`` gives a small domain fewer)."""
+"""Hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain)."""
 
 
 class LiquidSystem(System):
@@ -66,10 +64,6 @@ class LiquidSystem(System):
         "liquid_kinetic_energy": {"units": "J", "long_name": "kinetic energy of the liquid"},
         "liquid_surface_area": {"units": "m2", "long_name": "liquid-air surface area (Orthmann 2013)"},
         "front_position": {"units": "m", "long_name": "liquid front position from the wall behind it"},
-        "neighbour_overflows": {
-            "units": "1",
-            "long_name": "neighbours left out of full neighbour lists since the previous record",
-        },
     }
 
     def __init__(self, scene: LoadedScene, launcher: KernelLauncher, rigids: Any | None = None) -> None:
@@ -127,19 +121,10 @@ class LiquidSystem(System):
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
         """PCISPH loop condition (``wp.capture_while``)"""
-        self.grid_dims = grid_dims(dom.size_m, h, GRID_DIM)
-        self.grid = wp.HashGrid(*self.grid_dims, device=dev)
-        self.grid.build(self.particle_x, self.support_radius)
+        self.grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
+        self.grid.build(self.particle_x, h)
 
         self._setup_rigids(rigids, scene)
-        rigid_spacing = rigids.spacing_m if self.rigid_count else None
-        self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
-        self.boundary_mask = make_mask(
-            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, launcher
-        )
-        """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
-        self.neighbour_overflows = wp.zeros(1, dtype=wp.int32, device=dev)
-        """neighbours left out of full lists since the last record"""
         self.params = SphParams()
         self.params.h = h
         self.params.rest_density = cfg.rest_density_kg_m3
@@ -194,7 +179,7 @@ class LiquidSystem(System):
         dev = self.device
         self.rigids = rigids
         self.rigid_count = int(rigids.count) if rigids is not None else 0
-        self.rigid_grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.rigid_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
         if self.rigid_count > 0:
             self.rigid_x = rigids.rigid_x
             self.rigid_temperature = rigids.rigid_temperature
@@ -228,7 +213,7 @@ class LiquidSystem(System):
         """boundary particles of the pressure solve: the surface samples and the inner layers under them"""
         self.boundary_psi = wp.zeros(max(self.boundary_count, 1), dtype=float, device=dev)
         """Akinci 2012 psi_b = rho0 V_b of the layered boundary [kg]"""
-        self.boundary_grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.boundary_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
         self.boundary_grid.build(self.boundary_x, self.support_radius)
         self.shapes = DeviceShapes(list(scene.config.rigid), scene.directory, str(dev))
         dom = scene.config.domain
@@ -275,11 +260,11 @@ class LiquidSystem(System):
             surface_area_kernel,
             n,
             [
-                self.neighbours,
-                self.rigid_count,
+                self.grid.id,
                 self.particle_x,
                 self.particle_mass,
                 self.particle_active,
+                self.rigid_grid.id,
                 self.rigid_x,
                 self.rigid_volume,
                 p,
@@ -314,7 +299,7 @@ class LiquidSystem(System):
         self.grid.build(self.particle_x, self.support_radius)
         self.launcher.launch(
             "liquid.neighbours",
-            build_density_kernel,
+            pcisph.density_kernel,
             self.capacity,
             [
                 self.grid.id,
@@ -325,9 +310,6 @@ class LiquidSystem(System):
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
-                self.boundary_mask,
-                self.neighbours,
-                self.neighbour_overflows,
                 self.particle_density,
             ],
         )
@@ -338,12 +320,13 @@ class LiquidSystem(System):
             nonpressure_accel_kernel,
             self.capacity,
             [
-                self.neighbours,
+                self.grid.id,
                 self.particle_x,
                 self.particle_v,
                 self.particle_mass,
                 self.particle_density,
                 self.particle_active,
+                self.boundary_grid.id,
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
@@ -445,7 +428,6 @@ class LiquidSystem(System):
             "pressure_iterations_mean": float(state[pcisph.TALLY_SUM]) / steps if steps else float(state[0]),
             "pressure_iterations_max": float(state[pcisph.TALLY_MAX]) if steps else float(state[0]),
             "boundary_corrections": float(self.corrections.numpy()[0]),
-            "neighbour_overflows": float(self.neighbour_overflows.numpy()[0]),
             "liquid_kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
             "liquid_surface_area": float(np.sum(self.particle_area.numpy()[act], dtype=np.float64)),
         }
@@ -459,7 +441,6 @@ class LiquidSystem(System):
         state[pcisph.TALLY_SUM : pcisph.DT_TALLY_MAX] = 0
         self.solver_state.assign(state)
         self.corrections.zero_()
-        self.neighbour_overflows.zero_()
 
     def heat_content(self) -> float:
         """sum m_i C_i T_i over liquid and non-fixed rigid particles [J], float64 (conservation checks)."""
