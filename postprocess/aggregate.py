@@ -116,7 +116,9 @@ def _manifest_entries(sweep_dir: Path) -> tuple[dict[str, dict[str, Any]], list[
 
 def _write_atomic(ds: xr.Dataset, target: Path) -> None:
     """Build the file in memory and replace ``target`` with plain writes, fsync and rename: HDF5 that meets
-    a full disk while writing its own file can crash the process (h5py issue 914), an OSError here cannot."""
+    a full disk while writing its own file can crash the process (h5py issue 914), an OSError here cannot.
+    The same steps as hpcevap.output.atomic.write_bytes, written out here because postprocess imports
+    nothing of hpcevap (its package import loads Warp)."""
     data = memoryview(ds.to_netcdf(engine="netcdf4"))
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
     try:
