@@ -115,6 +115,9 @@ def run(scene_path: str, overrides: list[str], *, device: str = "cpu", steps: in
         summary["pressure_iterations_max"] = float(max(r["pressure_iterations_max"] for r in scheduled))
         summary["boundary_corrections"] = float(sum(r["boundary_corrections"] for r in scheduled))
         summary["final_placement"] = placement(model)
+    if scheduled:  # the physical-bound monitors' counts (hpcevap/monitors.py) summed over the whole run
+        names = sorted({k for r in scheduled for k in r if k.startswith("bound_")})
+        summary["bounds"] = {k: float(np.nansum([r.get(k, 0.0) for r in scheduled])) for k in names}
     if model.surface is not None:
         summary["texture"] = texture_outcome(model)
     if keep_model:

@@ -67,6 +67,13 @@ def _assert_placement(d: dict) -> None:
     fin = d["final_placement"]
     assert fin["inside_rigid"] == 0 and fin["outside_domain"] == 0, fin
     assert np.isfinite(d["boundary_corrections"])
+    # over every record of the run: temperatures where the formulas hold, no supersaturated air (the fog
+    # adjustment holds RH <= 1), no NaN, no negative water (the monitors' counts, hpcevap/monitors.py)
+    bounds = d["bounds"]
+    for name in ("bound_temperatures_out_of_range", "bound_supersaturated_cells", "bound_nonfinite_values",
+                 "bound_negative_water_masses", "bound_particles_inside_rigids",
+                 "bound_particles_outside_domain"):  # fmt: skip
+        assert bounds.get(name, 0.0) == 0.0, (name, bounds)
 
 
 @pytest.fixture(scope="module")
