@@ -20,6 +20,7 @@ from hpcevap.config.base import (
     Vec3,
 )
 from hpcevap.constants import WATER_CONDUCTIVITY, WATER_DENSITY, WATER_HEAT_CAPACITY, ZERO_CELSIUS_K
+from hpcevap.liquid.pressure_solvers import PRESSURE_SOLVERS
 
 
 class FluidBlockBase(Section):
@@ -81,8 +82,15 @@ class LiquidConfig(Section):
     """gamma of Akinci et al. 2013 (cohesion + curvature); the method's own coefficient, not sigma in N/m."""
     adhesion: NonNegativeFloat = 0.0
     """beta of Akinci et al. 2013 (attraction to rigid particles)."""
+    pressure_solver: Literal[tuple(PRESSURE_SOLVERS)] = "pcisph"  # type: ignore[valid-type]
+    """"pcisph" (Solenthaler & Pajarola 2009) or "dfsph" (Bender & Koschier 2015: divergence-free and
+    constant-density passes, liquid/dfsph.py)."""
     pressure_tolerance: Annotated[float, Field(gt=0.0, lt=0.5)] = 0.01
-    """PCISPH stops once the mean compression max(rho - rho0, 0) / rho0 is below this (after the minimum)."""
+    """The pressure solve stops once the mean compression max(rho - rho0, 0) / rho0 (PCISPH: of the predicted
+    positions; DFSPH: of its predicted densities) is below this (after the minimum)."""
+    divergence_tolerance: Annotated[float, Field(gt=0.0, lt=0.5)] = 1.0e-3
+    """DFSPH's divergence-free pass stops once the mean max(D rho / Dt, 0) dt / rho0 is below this (Bender &
+    Koschier's 0.1 %; at least one iteration, at most pressure_max_iterations). Unused by PCISPH."""
     pressure_min_iterations: PositiveInt = 3
     pressure_max_iterations: PositiveInt = 50
     cfl_factor: Annotated[float, Field(gt=0.0, le=1.0)] = 0.4

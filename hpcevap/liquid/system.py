@@ -27,6 +27,7 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
+from hpcevap.liquid.pressure_solvers import PRESSURE_SOLVERS
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -149,6 +150,7 @@ class LiquidSystem(System):
                 self.rigid_count,
                 [self.rigid_psi, self.params, self.rigid_volume],
             )
+        self.pressure_solver = PRESSURE_SOLVERS[cfg.pressure_solver](self)
         self.delta_dt2 = pcisph.pcisph_delta(s, h, cfg.rest_density_kg_m3, self.base_mass)
         self.inv_alpha = 1.0 / flat_surface_alpha(s, h, self.base_mass / cfg.rest_density_kg_m3)
         self.surface_tension = SurfaceTensionAkinci2013(cfg.surface_tension, cfg.adhesion, cap, dev)
@@ -253,6 +255,7 @@ class LiquidSystem(System):
         self.safeguard()
         self.update_density()
         self._heat(dt)
+        self.pressure_solver.before_forces(dt)
         self._forces()
         self._pressure(dt)
         L.launch(
@@ -343,7 +346,7 @@ class LiquidSystem(System):
         heat.conduct(self, dt)
 
     def _pressure(self, dt: float) -> None:
-        pcisph.solve(self, dt)
+        self.pressure_solver.solve(dt)
 
     # -- host reads ------------------------------------------------------------------------------------------
     def _active_host(self) -> np.ndarray:
@@ -474,4 +477,5 @@ class LiquidSystem(System):
         }
         if self.rigid_count > 0 and not self.rigid_fixed_host.all():
             out["rigid_temperature"] = self.rigid_temperature
+        out.update(self.pressure_solver.checkpoint_arrays())
         return out
