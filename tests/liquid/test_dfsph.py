@@ -198,3 +198,27 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
         # no rebound: after the impact nothing rises above 5 mm (measured: 2.7 mm for the block, 0.5 mm for
         # the lone particle; PCISPH splashes the block's particles to 2 cm, docs/physics.md)
         assert z_after < 5.0 * PLATE_S
+
+
+def test_restart_from_checkpoint_arrays_is_bit_identical(tmp_path):
+    # The divergence pass's warm start (p^v dt) and its iteration state are in checkpoint_arrays: a system
+    # rebuilt from them continues bit for bit (CPU: one thread, kernels in index order; docs/physics.md).
+    path = tmp_path / "tank.toml"
+    path.write_text(tank_scene("dfsph", 4, 3, tolerance=0.01))
+
+    def steps(liq, k: int) -> None:
+        for _ in range(k):
+            liq.step(1.0e-3)
+
+    *_, liq = build(path)
+    steps(liq, 20)
+    saved = {k: a.numpy().copy() for k, a in liq.checkpoint_arrays().items()}
+    assert {"dfsph_impulse_div", "dfsph_div_state"} <= saved.keys()
+    assert np.any(saved["dfsph_impulse_div"] > 0.0)  # the column is moving: p^v is in use
+    steps(liq, 10)
+    *_, again = build(path)
+    for k, a in again.checkpoint_arrays().items():
+        a.assign(saved[k])
+    steps(again, 10)
+    for k in ("particle_x", "particle_v", "particle_pressure"):
+        assert np.array_equal(getattr(liq, k).numpy(), getattr(again, k).numpy()), k
