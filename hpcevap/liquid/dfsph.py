@@ -357,6 +357,10 @@ class Dfsph:
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         return {"dfsph_impulse_div": self.impulse_div, "dfsph_div_state": self.div_state}
 
+    def divergence_iterations(self) -> float:
+        """Iterations of the last step's divergence-free pass (host read)."""
+        return float(self.div_state.numpy()[pcisph.ITERATIONS])
+
     def before_forces(self, dt: float) -> None:
         """Stiffness factors at this step's positions, then the divergence-free pass on particle_v."""
         liq = self.liq

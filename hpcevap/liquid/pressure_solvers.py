@@ -4,7 +4,7 @@ Each takes the LiquidSystem at construction and provides ``before_forces(dt)`` (
 the non-pressure forces: DFSPH's divergence-free pass, which corrects ``particle_v``), ``solve(dt)``
 (Algorithm 1 line 6: leave the pressure acceleration of the next move in ``particle_pressure_accel`` and the
 pressure in ``particle_pressure``, counting iterations into ``solver_state``) and ``checkpoint_arrays()``
-(its own state beyond the system's).
+(its own state beyond the system's), ``divergence_iterations()`` (host read, for the diagnostics).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ class PressureSolver(Protocol):
 
     def checkpoint_arrays(self) -> dict[str, wp.array]: ...
 
+    def divergence_iterations(self) -> float: ...
+
 
 class Pcisph:
     """Solenthaler & Pajarola 2009 (pcisph.py); all its state is the system's."""
@@ -42,6 +44,9 @@ class Pcisph:
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         return {}
+
+    def divergence_iterations(self) -> float:
+        return 0.0
 
 
 PRESSURE_SOLVERS: dict[str, type] = {"pcisph": Pcisph, "dfsph": Dfsph}

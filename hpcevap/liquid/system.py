@@ -62,6 +62,10 @@ class LiquidSystem(System):
             "long_name": "mean compression max(rho - rho0, 0) / rho0, PCISPH",
         },
         "pressure_iterations": {"units": "1", "long_name": "PCISPH iterations in the last step"},
+        "divergence_iterations": {
+            "units": "1",
+            "long_name": "DFSPH divergence-free pass iterations in the last step (0 under PCISPH)",
+        },
         "liquid_kinetic_energy": {"units": "J", "long_name": "kinetic energy of the liquid"},
         "liquid_surface_area": {"units": "m2", "long_name": "liquid-air surface area (Orthmann 2013)"},
         "front_position": {"units": "m", "long_name": "liquid front position from the wall behind it"},
@@ -428,6 +432,7 @@ class LiquidSystem(System):
             "max_density_error": float(err[pcisph.LAST_MAX]),
             "mean_density_error": float(err[pcisph.LAST_MEAN]),
             "pressure_iterations": float(state[pcisph.ITERATIONS]),
+            "divergence_iterations": self.pressure_solver.divergence_iterations(),
             "pressure_iterations_mean": float(state[pcisph.TALLY_SUM]) / steps if steps else float(state[0]),
             "pressure_iterations_max": float(state[pcisph.TALLY_MAX]) if steps else float(state[0]),
             "boundary_corrections": float(self.corrections.numpy()[0]),
