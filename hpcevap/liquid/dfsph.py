@@ -32,7 +32,7 @@ diag^-1 A on the h = 2 s lattice is 2.8), and the free surface never pulls.
 Warm starts (SPlisHSPlasH's): each pass starts from half its pressure of the last step, the divergence pass
 from p^v dt / dt (p^v removes a velocity divergence within one step, so p^v dt carries over when dt
 changes). A full warm start with the compression-only sweep can only raise the pressure from step to step
-(it blew the tank up within 100 steps). Particles whose neighbourhood holds less than
+(the tank blew up within 0.1 s). Particles whose neighbourhood holds less than
 ``FULL_NEIGHBOURHOOD`` of a lattice neighbourhood (boundary particles counted by volume) are at the free
 surface and take no divergence pressure (SPlisHSPlasH: fewer than 20 neighbours): their velocity divergence
 is the surface moving.
