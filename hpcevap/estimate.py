@@ -262,9 +262,18 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
     if cfg.rigid:
         dev["rigids"] = RIGID_PER_PARTICLE * c.rigid_particles
     if cfg.liquid is not None:
+        from hpcevap.geometry.rigids import rigid_spacing
+        from hpcevap.liquid.neighbor_list import grid_dims, list_bytes_per_slot, mask_cells
+
+        lq = cfg.liquid
+        h = lq.support_radius_factor * lq.particle_spacing_m
+        lists = list_bytes_per_slot(lq.particle_spacing_m, rigid_spacing(scene) if cfg.rigid else None, h)
+        liquid_grid = HASH_GRID_CELL_BYTES * math.prod(grid_dims(cfg.domain.size_m, h, GRID_DIM))
+        mask = math.prod(mask_cells(cfg.domain.size_m, h)[0]) if cfg.rigid else 1  # one byte a cell
         dev["liquid"] = (
-            LIQUID_HASH_GRIDS * hash_grid
-            + LIQUID_PER_SLOT * c.liquid_capacity
+            (lists + LIQUID_PER_SLOT) * c.liquid_capacity
+            + mask
+            + LIQUID_HASH_GRIDS * liquid_grid
             + LIQUID_PER_BOUNDARY * c.boundary_particles
             + LIQUID_PER_RIGID * c.rigid_particles
             + SYSTEM_OVERHEAD

@@ -33,6 +33,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
+from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour
 
 
 def layer_count(h: float, rigid_spacing: float) -> int:
@@ -86,45 +87,9 @@ def boundary_psi_kernel(
 
 
 @wp.func
-def boundary_density(
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
-    xi: wp.vec3,
-    h: float,
-) -> float:
-    rho = wp.float32(0.0)
-    q = wp.hash_grid_query(rigid_grid, xi, h)
-    b = wp.int32(0)
-    while wp.hash_grid_query_next(q, b):
-        rho += rigid_psi[b] * cubic_w(wp.length(xi - rigid_x[b]), h)
-    return rho
-
-
-@wp.func
-def boundary_pressure_accel(
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
-    xi: wp.vec3,
-    dpi: float,
-    h: float,
-) -> wp.vec3:
-    """-sum_b psi_b (p_i + p_b) / rho0^2 grad W_ib with p_b = p_i; ``dpi`` = p_i / rho0^2."""
-    a = wp.vec3(0.0)
-    q = wp.hash_grid_query(rigid_grid, xi, h)
-    b = wp.int32(0)
-    while wp.hash_grid_query_next(q, b):
-        xib = xi - rigid_x[b]
-        r = wp.length(xib)
-        if r < h:
-            a -= rigid_psi[b] * (dpi + dpi) * cubic_grad(xib, r, h)
-    return a
-
-
-@wp.func
 def boundary_friction_accel(
-    rigid_grid: wp.uint64,
+    nl: NeighbourLists,
+    i: int,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_psi: wp.array(dtype=float),
     xi: wp.vec3,
@@ -133,13 +98,12 @@ def boundary_friction_accel(
     nu: float,
     h: float,
 ) -> wp.vec3:
+    """Akinci 2012 Eq. 11 over the boundary neighbours of liquid particle i in this step's lists."""
     a = wp.vec3(0.0)
-    q = wp.hash_grid_query(rigid_grid, xi, h)
-    b = wp.int32(0)
-    while wp.hash_grid_query_next(q, b):
+    for k in range(nl.boundary_count[i]):
+        b = boundary_neighbour(nl, i, k)
         xib = xi - rigid_x[b]
         r = wp.length(xib)
-        if r < h:
-            vx = wp.min(wp.dot(vi, xib), 0.0)  # static boundary: v_ib = v_i
-            a += 10.0 * nu * (rigid_psi[b] / rho_i) * vx / (r * r + 0.01 * h * h) * cubic_grad(xib, r, h)
+        vx = wp.min(wp.dot(vi, xib), 0.0)  # static boundary: v_ib = v_i
+        a += 10.0 * nu * (rigid_psi[b] / rho_i) * vx / (r * r + 0.01 * h * h) * cubic_grad(xib, r, h)
     return a

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import warp as wp
 
 from hpcevap.liquid.kernels import SphParams, cubic_dw
+from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour, liquid_neighbour
 
 if TYPE_CHECKING:
     from hpcevap.liquid.system import LiquidSystem
@@ -38,13 +39,13 @@ def pair_heat_power(
 
 @wp.kernel
 def liquid_heat_kernel(
-    grid: wp.uint64,
+    nl: NeighbourLists,
+    rigid_count: int,
     particle_x: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_density: wp.array(dtype=float),
     particle_temperature: wp.array(dtype=float),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_volume: wp.array(dtype=float),
     rigid_temperature: wp.array(dtype=float),
@@ -53,6 +54,8 @@ def liquid_heat_kernel(
     liquid_conductivity: float,
     particle_heat_power: wp.array(dtype=float),
 ):
+    """Power into liquid particle i from its liquid and rigid neighbours (this step's lists; the rigid
+    surface samples are the boundary neighbours b < rigid_count)."""
     i = wp.tid()
     if particle_active[i] == 0:
         particle_heat_power[i] = 0.0
@@ -62,20 +65,17 @@ def liquid_heat_kernel(
     ti = particle_temperature[i]
     vi = float(particle_mass[i]) / particle_density[i]
     p = wp.float32(0.0)
-    q = wp.hash_grid_query(grid, xi, h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
+    for k in range(nl.liquid_count[i]):
+        j = liquid_neighbour(nl, i, k)
+        if j != i:
             r = wp.length(xi - particle_x[j])
-            if r < h:
-                vj = float(particle_mass[j]) / particle_density[j]
-                p += pair_heat_power(
-                    ti, particle_temperature[j], liquid_conductivity, liquid_conductivity, vi, vj, r, h
-                )
-    if params.has_rigid != 0:
-        q = wp.hash_grid_query(rigid_grid, xi, h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(q, b):
+            vj = float(particle_mass[j]) / particle_density[j]
+            p += pair_heat_power(
+                ti, particle_temperature[j], liquid_conductivity, liquid_conductivity, vi, vj, r, h
+            )
+    for k in range(nl.boundary_count[i]):
+        b = boundary_neighbour(nl, i, k)
+        if b < rigid_count:
             r = wp.length(xi - rigid_x[b])
             if r < h:
                 p += pair_heat_power(
@@ -187,7 +187,27 @@ def conduct(liq: LiquidSystem, dt: float) -> None:
         p,
         liq.liquid_conductivity,
     ]
-    L.launch("liquid.heat", liquid_heat_kernel, n, [*common, liq.particle_heat_power])
+    L.launch(
+        "liquid.heat",
+        liquid_heat_kernel,
+        n,
+        [
+            liq.neighbours,
+            liq.rigid_count,
+            liq.particle_x,
+            liq.particle_mass,
+            liq.particle_density,
+            liq.particle_temperature,
+            liq.particle_active,
+            liq.rigid_x,
+            liq.rigid_volume,
+            liq.rigid_temperature,
+            liq.rigid_conductivity,
+            p,
+            liq.liquid_conductivity,
+            liq.particle_heat_power,
+        ],
+    )
     evolving_rigids = liq.rigid_count > 0 and not liq.rigid_fixed_host.all()
     if evolving_rigids:  # power from the old temperatures of both sides before either is updated
         L.launch("liquid.heat", rigid_heat_kernel, liq.rigid_count, [*common, liq.rigid_heat_power])

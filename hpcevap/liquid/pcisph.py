@@ -1,8 +1,13 @@
 """PCISPH pressure solver (Solenthaler & Pajarola 2009), Algorithm 1 line 6.
 
-Each iteration: predict positions with the current pressure acceleration, predict densities (liquid masses
-m_j = w_j * base_mass, paper §4.1, plus Akinci 2012 boundary psi), raise pressures by delta * (rho* - rho0)
-(clamped at 0: a free surface must not pull), recompute the pressure acceleration. The iteration count is
+Each iteration: densities rho* at the predicted positions x* (liquid masses m_j = w_j * base_mass, paper
+§4.1, plus Akinci 2012 boundary psi), raise pressures by delta * (rho* - rho0) (clamped at 0: a free surface
+must not pull), recompute the pressure acceleration and, in the same pass, x*. Two neighbour passes an
+iteration, both over this step's neighbour lists (neighbor_list.py), not the hash grid: the pressure
+acceleration over the pairs within h at x, the densities at x* over those and the lists' skin while the
+prediction's displacement |x* - x| fits the skin (the accelerations' pass keeps the largest, max_j
+|x*_j - x_j|, on the device), and for a particle where it does not, over the grids (every pair within h at
+x* counts either way: neighbor_list.py). The iteration count is
 a ``wp.capture_while`` loop on a device flag (a conditional node inside the step's CUDA graph, a
 host-tested loop on the CPU), so a step stays one graph and runs only the iterations it needs: the flag
 drops once the mean *compression* max(rho* - rho0, 0) / rho0 is below the tolerance and at least
@@ -20,8 +25,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
-from hpcevap.liquid.boundary_akinci2012 import boundary_density, boundary_pressure_accel
-from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_grad, cubic_w
+from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w
+from hpcevap.liquid.neighbor_list import (
+    SEARCHES,
+    BoundaryMask,
+    NeighbourLists,
+    boundary_neighbour,
+    liquid_neighbour,
+    mask_near,
+    skin_neighbour,
+)
 
 if TYPE_CHECKING:
     from hpcevap.liquid.system import LiquidSystem
@@ -32,8 +45,11 @@ if TYPE_CHECKING:
 ITERATIONS, CONVERGED, TALLY_SUM, TALLY_MAX, TALLY_STEPS, DT_TALLY_MAX = 0, 1, 2, 3, 4, 5
 SOLVER_STATE_SIZE = 6
 # solver_error layout (float32): [0] sum of compression, [1] active count, [2] max compression,
-# [3] mean compression of the last iteration, [4] max compression of the last iteration
-SUM, COUNT, MAX, LAST_MEAN, LAST_MAX = 0, 1, 2, 3, 4
+# [3] mean compression of the last iteration, [4] max compression of the last iteration, [5] the largest
+# |x* - x| of the prediction the pressure pass reads [m], [6] that of the prediction being made (the check
+# moves it to [5])
+SUM, COUNT, MAX, LAST_MEAN, LAST_MAX, DISPLACEMENT, NEXT_DISPLACEMENT = 0, 1, 2, 3, 4, 5, 6
+SOLVER_ERROR_SIZE = 7
 
 
 def pcisph_delta(spacing: float, h: float, rest_density: float, base_mass: float) -> float:
@@ -47,35 +63,6 @@ def pcisph_delta(spacing: float, h: float, rest_density: float, base_mass: float
     grad = x[keep] * (cubic_dw_np(d[keep], h) / d[keep])[:, None]
     s = float(np.dot(grad.sum(0), grad.sum(0)) + np.sum(grad * grad))
     return rest_density**2 / (2.0 * base_mass**2 * s)
-
-
-@wp.kernel
-def density_kernel(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
-    particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
-    params: SphParams,
-    particle_density: wp.array(dtype=float),
-):
-    """rho_i = sum_j m_j W_ij + sum_b psi_b W_ib (paper Eq. 6 with the weighted masses of §4.1)."""
-    i = wp.tid()
-    if particle_active[i] == 0:
-        particle_density[i] = params.rest_density
-        return
-    xi = particle_x[i]
-    rho = wp.float32(0.0)
-    q = wp.hash_grid_query(grid, xi, params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if particle_active[j] != 0:
-            rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x[j]), params.h)
-    if params.has_rigid != 0:
-        rho += boundary_density(rigid_grid, rigid_x, rigid_psi, xi, params.h)
-    particle_density[i] = rho
 
 
 @wp.kernel
@@ -95,30 +82,8 @@ def pcisph_init_kernel(
         solver_state[ITERATIONS] = 0
         solver_state[CONVERGED] = 0
         not_done[0] = 1
-        for k in range(5):
+        for k in range(SOLVER_ERROR_SIZE):
             solver_error[k] = 0.0
-
-
-@wp.kernel
-def pcisph_predict_kernel(
-    particle_x: wp.array(dtype=wp.vec3),
-    particle_v: wp.array(dtype=wp.vec3),
-    particle_accel: wp.array(dtype=wp.vec3),
-    particle_pressure_accel: wp.array(dtype=wp.vec3),
-    particle_active: wp.array(dtype=wp.int32),
-    solver_state: wp.array(dtype=wp.int32),
-    dt: float,
-    particle_x_pred: wp.array(dtype=wp.vec3),
-):
-    """x* = x + dt (v + dt (a_nonpressure + a_pressure)): where the next move (symplectic Euler) puts it."""
-    i = wp.tid()
-    if solver_state[CONVERGED] != 0:
-        return
-    if particle_active[i] == 0:
-        particle_x_pred[i] = particle_x[i]
-        return
-    v = particle_v[i] + dt * (particle_accel[i] + particle_pressure_accel[i])
-    particle_x_pred[i] = particle_x[i] + dt * v
 
 
 @wp.kernel
@@ -128,28 +93,54 @@ def pcisph_pressure_kernel(
     particle_x_pred: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
+    boundary_grid: wp.uint64,
+    boundary_x: wp.array(dtype=wp.vec3),
+    boundary_psi: wp.array(dtype=float),
+    mask: BoundaryMask,
+    nl: NeighbourLists,
     params: SphParams,
     delta_dt2: float,
     solver_state: wp.array(dtype=wp.int32),
     particle_pressure: wp.array(dtype=float),
     solver_error: wp.array(dtype=float),
+    searches: wp.array(dtype=wp.int32),
 ):
+    """rho*_i at the predicted positions, p_i += delta (rho*_i - rho0), p_i >= 0. A pair within h at x*
+    was within h + d_i + d_j at x (d = |x* - x|, d_j <= the prediction's largest): the lists hold every
+    pair out to R, so they serve while that fits; else the liquid grid is searched around x_i out to
+    h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i: the lists serve while
+    d_i fits the skin, else the boundary grid is searched at x*_i."""
     i = wp.tid()
     if solver_state[CONVERGED] != 0 or particle_active[i] == 0:
         return
+    h = params.h
     xi = particle_x_pred[i]
+    d_i = wp.length(xi - particle_x[i])
     rho = wp.float32(0.0)
-    # neighbours from the grid built on x (this step's positions); distances at the predicted positions
-    q = wp.hash_grid_query(grid, particle_x[i], params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if particle_active[j] != 0:
-            rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), params.h)
-    if params.has_rigid != 0:
-        rho += boundary_density(rigid_grid, rigid_x, rigid_psi, xi, params.h)
+    reach = d_i + solver_error[DISPLACEMENT]
+    if reach <= nl.skin:
+        for k in range(nl.liquid_count[i]):
+            j = liquid_neighbour(nl, i, k)
+            rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
+        for k in range(nl.skin_count[i]):
+            j = skin_neighbour(nl, i, k)
+            rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
+    else:
+        q = wp.hash_grid_query(grid, particle_x[i], h + reach)
+        j = wp.int32(0)
+        while wp.hash_grid_query_next(q, j):
+            if particle_active[j] != 0:
+                rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
+        wp.atomic_add(searches, SEARCHES, 1)
+    if d_i <= nl.skin:
+        for k in range(nl.boundary_count[i]):
+            b = boundary_neighbour(nl, i, k)
+            rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
+    elif params.has_rigid != 0 and mask_near(mask, xi):
+        q = wp.hash_grid_query(boundary_grid, xi, h)
+        b = wp.int32(0)
+        while wp.hash_grid_query_next(q, b):
+            rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     err = rho - params.rest_density
     particle_pressure[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
     compression = wp.max(err, 0.0) / params.rest_density
@@ -160,45 +151,44 @@ def pcisph_pressure_kernel(
 
 @wp.kernel
 def pcisph_pressure_accel_kernel(
-    grid: wp.uint64,
     particle_x: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
+    particle_v: wp.array(dtype=wp.vec3),
+    particle_accel: wp.array(dtype=wp.vec3),
     particle_active: wp.array(dtype=wp.int32),
     particle_pressure: wp.array(dtype=float),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
+    nl: NeighbourLists,
     params: SphParams,
+    dt: float,
     solver_state: wp.array(dtype=wp.int32),
+    displacement_slot: int,
     particle_pressure_accel: wp.array(dtype=wp.vec3),
+    particle_x_pred: wp.array(dtype=wp.vec3),
+    solver_error: wp.array(dtype=float),
 ):
-    """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib (symmetric:
-    momentum-conserving between liquid particles)."""
+    """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b 2 p_i / rho0^2 grad W_ib (symmetric:
+    momentum-conserving between liquid particles, Akinci 2012 with p_b = p_i), with the gradients at x of
+    the neighbour lists: -p_i / rho0^2 (sum_j m_j grad W_ij + 2 sum_b psi_b grad W_ib) - sum_j p_j / rho0^2
+    m_j grad W_ij. Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the
+    next move (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The
+    largest |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it)."""
     i = wp.tid()
     if solver_state[CONVERGED] != 0:
         return
+    xi = particle_x[i]
     if particle_active[i] == 0:
         particle_pressure_accel[i] = wp.vec3(0.0)
+        particle_x_pred[i] = xi
         return
-    xi = particle_x[i]
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
     dpi = particle_pressure[i] * inv_rho2
-    a = wp.vec3(0.0)
-    q = wp.hash_grid_query(grid, xi, params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
-            if r < params.h:
-                a -= (
-                    float(particle_mass[j])
-                    * (dpi + particle_pressure[j] * inv_rho2)
-                    * cubic_grad(xij, r, params.h)
-                )
-    if params.has_rigid != 0:
-        a += boundary_pressure_accel(rigid_grid, rigid_x, rigid_psi, xi, dpi, params.h)
+    a = -dpi * (nl.grad_sum[i] + 2.0 * nl.boundary_grad_sum[i])
+    for k in range(nl.liquid_count[i]):
+        s = k * nl.capacity + i
+        a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
     particle_pressure_accel[i] = a
+    dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
+    particle_x_pred[i] = xi + dx
+    wp.atomic_max(solver_error, displacement_slot, wp.length(dx))
 
 
 @wp.kernel
@@ -210,7 +200,8 @@ def pcisph_check_kernel(
     solver_error: wp.array(dtype=float),
     not_done: wp.array(dtype=wp.int32),
 ):
-    """One thread: count the iteration, set the converged flag, reset the accumulators."""
+    """One thread: count the iteration, set the converged flag, reset the accumulators; on the last
+    iteration add the step's iterations to the per-record statistics."""
     if solver_state[CONVERGED] != 0:
         not_done[0] = 0
         return
@@ -223,97 +214,78 @@ def pcisph_check_kernel(
     not_done[0] = 1
     if solver_state[CONVERGED] != 0 or solver_state[ITERATIONS] >= max_iterations:
         not_done[0] = 0
+        n = solver_state[ITERATIONS]
+        solver_state[TALLY_SUM] = solver_state[TALLY_SUM] + n
+        solver_state[TALLY_MAX] = wp.max(solver_state[TALLY_MAX], n)
+        solver_state[TALLY_STEPS] = solver_state[TALLY_STEPS] + 1
+        solver_state[DT_TALLY_MAX] = wp.max(solver_state[DT_TALLY_MAX], n)
     solver_error[SUM] = 0.0
     solver_error[COUNT] = 0.0
     solver_error[MAX] = 0.0
-
-
-@wp.kernel
-def pcisph_tally_kernel(solver_state: wp.array(dtype=wp.int32)):
-    """One thread: add this step's iterations to the per-record statistics."""
-    n = solver_state[ITERATIONS]
-    solver_state[TALLY_SUM] = solver_state[TALLY_SUM] + n
-    solver_state[TALLY_MAX] = wp.max(solver_state[TALLY_MAX], n)
-    solver_state[TALLY_STEPS] = solver_state[TALLY_STEPS] + 1
-    solver_state[DT_TALLY_MAX] = wp.max(solver_state[DT_TALLY_MAX], n)
+    solver_error[DISPLACEMENT] = solver_error[NEXT_DISPLACEMENT]
+    solver_error[NEXT_DISPLACEMENT] = 0.0
 
 
 def solve(liq: LiquidSystem, dt: float) -> None:
-    """Launch the PCISPH loop for a step: warm start, then max_iterations guarded iterations."""
+    """Launch the PCISPH loop for a step: warm start, then up to max_iterations guarded iterations."""
     L, n, p, cfg = liq.launcher, liq.capacity, liq.params, liq.cfg
-    g, rg = liq.grid.id, liq.boundary_grid.id
     L.launch(
         "liquid.pressure",
         pcisph_init_kernel,
         n,
         [liq.particle_active, liq.particle_pressure, liq.solver_state, liq.solver_error, liq.solver_not_done],
     )
-    accel_args = [
-        g,
+
+    def accel_args(slot: int) -> list:
+        return [
+            liq.particle_x,
+            liq.particle_v,
+            liq.particle_accel,
+            liq.particle_active,
+            liq.particle_pressure,
+            liq.neighbours,
+            p,
+            dt,
+            liq.solver_state,
+            slot,
+            liq.particle_pressure_accel,
+            liq.particle_x_pred,
+            liq.solver_error,
+        ]
+
+    # from the warm start; its displacement is read by the first pressure pass directly
+    L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args(DISPLACEMENT))
+    iteration_accel_args = accel_args(NEXT_DISPLACEMENT)
+    pressure_args = [
+        liq.grid.id,
         liq.particle_x,
+        liq.particle_x_pred,
         liq.particle_mass,
         liq.particle_active,
-        liq.particle_pressure,
-        rg,
+        liq.boundary_grid.id,
         liq.boundary_x,
         liq.boundary_psi,
+        liq.boundary_mask,
+        liq.neighbours,
         p,
+        liq.delta_dt2 / (dt * dt),
         liq.solver_state,
-        liq.particle_pressure_accel,
+        liq.particle_pressure,
+        liq.solver_error,
+        liq.neighbour_overflows,
     ]
-    L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args)  # from the warm start
-    delta = liq.delta_dt2 / (dt * dt)
+    check_args = [
+        cfg.pressure_tolerance,
+        cfg.pressure_min_iterations,
+        cfg.pressure_max_iterations,
+        liq.solver_state,
+        liq.solver_error,
+        liq.solver_not_done,
+    ]
 
     def iteration() -> None:
-        L.launch(
-            "liquid.pressure",
-            pcisph_predict_kernel,
-            n,
-            [
-                liq.particle_x,
-                liq.particle_v,
-                liq.particle_accel,
-                liq.particle_pressure_accel,
-                liq.particle_active,
-                liq.solver_state,
-                dt,
-                liq.particle_x_pred,
-            ],
-        )
-        L.launch(
-            "liquid.pressure",
-            pcisph_pressure_kernel,
-            n,
-            [
-                g,
-                liq.particle_x,
-                liq.particle_x_pred,
-                liq.particle_mass,
-                liq.particle_active,
-                rg,
-                liq.boundary_x,
-                liq.boundary_psi,
-                p,
-                delta,
-                liq.solver_state,
-                liq.particle_pressure,
-                liq.solver_error,
-            ],
-        )
-        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args)
-        L.launch(
-            "liquid.pressure",
-            pcisph_check_kernel,
-            1,
-            [
-                cfg.pressure_tolerance,
-                cfg.pressure_min_iterations,
-                cfg.pressure_max_iterations,
-                liq.solver_state,
-                liq.solver_error,
-                liq.solver_not_done,
-            ],
-        )
+        L.launch("liquid.pressure", pcisph_pressure_kernel, n, pressure_args)
+        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, iteration_accel_args)
+        L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
 
     wp.capture_while(liq.solver_not_done, iteration)
-    L.launch("liquid.pressure", pcisph_tally_kernel, 1, [liq.solver_state])

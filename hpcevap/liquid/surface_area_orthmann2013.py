@@ -22,6 +22,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_grad
+from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour
 
 
 def flat_surface_alpha(spacing: float, h: float, volume: float) -> float:
@@ -42,11 +43,11 @@ def flat_surface_alpha(spacing: float, h: float, volume: float) -> float:
 
 @wp.kernel
 def surface_area_kernel(
-    grid: wp.uint64,
+    nl: NeighbourLists,
+    rigid_count: int,
     particle_x: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_volume: wp.array(dtype=float),
     params: SphParams,
@@ -59,21 +60,12 @@ def surface_area_kernel(
         return
     h = params.h
     xi = particle_x[i]
-    g = wp.vec3(0.0)
-    neighbours = wp.int32(0)
-    q = wp.hash_grid_query(grid, xi, h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
-            if r < h:
-                g += (float(particle_mass[j]) / params.rest_density) * cubic_grad(xij, r, h)
-                neighbours += 1
-    if params.has_rigid != 0:
-        q = wp.hash_grid_query(rigid_grid, xi, h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(q, b):
+    # liquid part from this step's lists: sum_j (m_j / rho0) grad W_ij; i is its own neighbour (r = 0)
+    g = nl.grad_sum[i] / params.rest_density
+    neighbours = nl.liquid_count[i] - 1
+    for k in range(nl.boundary_count[i]):
+        b = boundary_neighbour(nl, i, k)
+        if b < rigid_count:
             xib = xi - rigid_x[b]
             r = wp.length(xib)
             if r < h:

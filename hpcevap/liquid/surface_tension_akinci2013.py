@@ -20,14 +20,13 @@ import numpy as np
 import warp as wp
 
 from hpcevap.launch import KernelLauncher
-from hpcevap.liquid.kernels import SphParams, adhesion_a, cohesion_c, cohesion_c_np, cubic_grad
+from hpcevap.liquid.kernels import SphParams, adhesion_a, cohesion_c, cohesion_c_np
+from hpcevap.liquid.neighbor_list import NeighbourLists, boundary_neighbour, liquid_neighbour
 
 
 @wp.kernel
 def normals_kernel(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
+    nl: NeighbourLists,
     particle_density: wp.array(dtype=float),
     particle_active: wp.array(dtype=wp.int32),
     params: SphParams,
@@ -36,27 +35,22 @@ def normals_kernel(
     i = wp.tid()
     n = wp.vec3(0.0)
     if particle_active[i] != 0:
-        xi = particle_x[i]
-        q = wp.hash_grid_query(grid, xi, params.h)
-        j = wp.int32(0)
-        while wp.hash_grid_query_next(q, j):
-            if j != i and particle_active[j] != 0:
-                xij = xi - particle_x[j]
-                r = wp.length(xij)
-                if r < params.h:
-                    n += (float(particle_mass[j]) / particle_density[j]) * cubic_grad(xij, r, params.h)
+        # this step's lists carry m_j grad W_ij at x (grad W_ii = 0: i itself adds nothing)
+        for k in range(nl.liquid_count[i]):
+            s = k * nl.capacity + i
+            n += nl.liquid_grad[s] / particle_density[nl.liquid_index[s]]
     particle_normal[i] = params.h * n
 
 
 @wp.kernel
 def surface_tension_kernel(
-    grid: wp.uint64,
+    nl: NeighbourLists,
+    rigid_count: int,
     particle_x: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_density: wp.array(dtype=float),
     particle_normal: wp.array(dtype=wp.vec3),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_psi: wp.array(dtype=float),
     params: SphParams,
@@ -74,10 +68,9 @@ def surface_tension_kernel(
     m_i = float(particle_mass[i])
     a = wp.vec3(0.0)
     if gamma > 0.0:
-        q = wp.hash_grid_query(grid, xi, h)
-        j = wp.int32(0)
-        while wp.hash_grid_query_next(q, j):
-            if j != i and particle_active[j] != 0:
+        for k in range(nl.liquid_count[i]):
+            j = liquid_neighbour(nl, i, k)
+            if j != i:
                 xij = xi - particle_x[j]
                 r = wp.length(xij)
                 if r < h and r > 1.0e-9 * h:
@@ -88,9 +81,10 @@ def surface_tension_kernel(
                     curv = -gamma * (2.0 * m_j / (m_i + m_j)) * (ni - particle_normal[j])
                     a += k_ij * (coh + curv)
     if beta > 0.0 and params.has_rigid != 0:
-        q = wp.hash_grid_query(rigid_grid, xi, h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(q, b):
+        for k in range(nl.boundary_count[i]):  # rigid surface samples: the first rigid_count of them
+            b = boundary_neighbour(nl, i, k)
+            if b >= rigid_count:
+                continue
             xib = xi - rigid_x[b]
             r = wp.length(xib)
             if r < h and r > 1.0e-9 * h:
@@ -132,9 +126,7 @@ class SurfaceTensionAkinci2013:
                 normals_kernel,
                 n,
                 [
-                    liq.grid.id,
-                    liq.particle_x,
-                    liq.particle_mass,
+                    liq.neighbours,
                     liq.particle_density,
                     liq.particle_active,
                     liq.params,
@@ -146,13 +138,13 @@ class SurfaceTensionAkinci2013:
             surface_tension_kernel,
             n,
             [
-                liq.grid.id,
+                liq.neighbours,
+                liq.rigid_count,
                 liq.particle_x,
                 liq.particle_mass,
                 liq.particle_density,
                 self.particle_normal,
                 liq.particle_active,
-                liq.rigid_grid.id,
                 liq.rigid_x,
                 liq.rigid_psi,
                 liq.params,

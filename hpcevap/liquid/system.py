@@ -27,6 +27,15 @@ from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
+from hpcevap.liquid.neighbor_list import (
+    OVERFLOWS,
+    SEARCHES,
+    build_density_kernel,
+    grid_dims,
+    list_radius,
+    make_lists,
+    make_mask,
+)
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
@@ -36,7 +45,8 @@ SAFEGUARD_CLEARANCE = 0.05
 """The safeguard puts a particle this many spacings outside the rigid it was found in."""
 
 GRID_DIM = 128
-"""Hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain)."""
+"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain;
+``neighbor_list.grid_dims`` gives a small domain fewer)."""
 
 
 class LiquidSystem(System):
@@ -64,6 +74,15 @@ class LiquidSystem(System):
         "liquid_kinetic_energy": {"units": "J", "long_name": "kinetic energy of the liquid"},
         "liquid_surface_area": {"units": "m2", "long_name": "liquid-air surface area (Orthmann 2013)"},
         "front_position": {"units": "m", "long_name": "liquid front position from the wall behind it"},
+        "neighbour_overflows": {
+            "units": "1",
+            "long_name": "neighbours left out of full neighbour lists since the previous record",
+        },
+        "neighbour_searches": {
+            "units": "1",
+            "long_name": "PCISPH density evaluations whose predicted displacement exceeded the neighbour "
+            "lists' skin (grid searches) since the previous record",
+        },
     }
 
     def __init__(self, scene: LoadedScene, launcher: KernelLauncher, rigids: Any | None = None) -> None:
@@ -77,6 +96,8 @@ class LiquidSystem(System):
         h = cfg.support_radius_factor * s
         self.spacing = s
         self.support_radius = h
+        self.list_radius = list_radius(h)
+        """R: the neighbour lists' radius and the liquid and boundary grids' cell width [m]"""
         self.liquid_density = cfg.rest_density_kg_m3
         self.liquid_heat_capacity = cfg.heat_capacity_J_kg_K
         self.liquid_conductivity = cfg.conductivity_W_m_K
@@ -115,16 +136,25 @@ class LiquidSystem(System):
         self.particle_x_pred = wp.zeros(cap, dtype=wp.vec3, device=dev)
         self.particle_heat_power = wp.zeros(cap, dtype=float, device=dev)
         self.solver_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=dev)
-        self.solver_error = wp.zeros(5, dtype=float, device=dev)
+        self.solver_error = wp.zeros(pcisph.SOLVER_ERROR_SIZE, dtype=float, device=dev)
         self.solver_not_done = wp.zeros(1, dtype=wp.int32, device=dev)
         self.pressure_dt = wp.array(np.array([np.inf]), dtype=wp.float64, device=dev)
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
         """PCISPH loop condition (``wp.capture_while``)"""
-        self.grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
-        self.grid.build(self.particle_x, h)
+        self.grid_dims = grid_dims(dom.size_m, h, GRID_DIM)
+        self.grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.grid.build(self.particle_x, self.list_radius)
 
         self._setup_rigids(rigids, scene)
+        rigid_spacing = rigids.spacing_m if self.rigid_count else None
+        self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
+        self.boundary_mask = make_mask(
+            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, launcher
+        )
+        """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
+        self.neighbour_overflows = wp.zeros(2, dtype=wp.int32, device=dev)
+        """since the last record: neighbours left out of full lists, pressure-pass grid searches"""
         self.params = SphParams()
         self.params.h = h
         self.params.rest_density = cfg.rest_density_kg_m3
@@ -179,7 +209,7 @@ class LiquidSystem(System):
         dev = self.device
         self.rigids = rigids
         self.rigid_count = int(rigids.count) if rigids is not None else 0
-        self.rigid_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
+        self.rigid_grid = wp.HashGrid(*self.grid_dims, device=dev)
         if self.rigid_count > 0:
             self.rigid_x = rigids.rigid_x
             self.rigid_temperature = rigids.rigid_temperature
@@ -213,8 +243,8 @@ class LiquidSystem(System):
         """boundary particles of the pressure solve: the surface samples and the inner layers under them"""
         self.boundary_psi = wp.zeros(max(self.boundary_count, 1), dtype=float, device=dev)
         """Akinci 2012 psi_b = rho0 V_b of the layered boundary [kg]"""
-        self.boundary_grid = wp.HashGrid(GRID_DIM, GRID_DIM, GRID_DIM, device=dev)
-        self.boundary_grid.build(self.boundary_x, self.support_radius)
+        self.boundary_grid = wp.HashGrid(*self.grid_dims, device=dev)
+        self.boundary_grid.build(self.boundary_x, self.list_radius)
         self.shapes = DeviceShapes(list(scene.config.rigid), scene.directory, str(dev))
         dom = scene.config.domain
         self.domain_lo = wp.vec3(*dom.origin_m)
@@ -260,11 +290,11 @@ class LiquidSystem(System):
             surface_area_kernel,
             n,
             [
-                self.grid.id,
+                self.neighbours,
+                self.rigid_count,
                 self.particle_x,
                 self.particle_mass,
                 self.particle_active,
-                self.rigid_grid.id,
                 self.rigid_x,
                 self.rigid_volume,
                 p,
@@ -296,10 +326,10 @@ class LiquidSystem(System):
 
     def update_density(self) -> None:
         """Algorithm 1 line 3: rebuild the liquid hash grid and the SPH densities (also used at start-up)."""
-        self.grid.build(self.particle_x, self.support_radius)
+        self.grid.build(self.particle_x, self.list_radius)
         self.launcher.launch(
             "liquid.neighbours",
-            pcisph.density_kernel,
+            build_density_kernel,
             self.capacity,
             [
                 self.grid.id,
@@ -310,6 +340,9 @@ class LiquidSystem(System):
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
+                self.boundary_mask,
+                self.neighbours,
+                self.neighbour_overflows,
                 self.particle_density,
             ],
         )
@@ -320,13 +353,12 @@ class LiquidSystem(System):
             nonpressure_accel_kernel,
             self.capacity,
             [
-                self.grid.id,
+                self.neighbours,
                 self.particle_x,
                 self.particle_v,
                 self.particle_mass,
                 self.particle_density,
                 self.particle_active,
-                self.boundary_grid.id,
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
@@ -418,6 +450,7 @@ class LiquidSystem(System):
         v = self.particle_v.numpy()[act].astype(np.float64)
         t = self.particle_temperature.numpy()[act].astype(np.float64)
         state, err = self.solver_state.numpy(), self.solver_error.numpy()
+        overflows = self.neighbour_overflows.numpy()
         steps = int(state[pcisph.TALLY_STEPS])
         out = {
             "particle_count": float(act.sum()),
@@ -428,6 +461,8 @@ class LiquidSystem(System):
             "pressure_iterations_mean": float(state[pcisph.TALLY_SUM]) / steps if steps else float(state[0]),
             "pressure_iterations_max": float(state[pcisph.TALLY_MAX]) if steps else float(state[0]),
             "boundary_corrections": float(self.corrections.numpy()[0]),
+            "neighbour_overflows": float(overflows[OVERFLOWS]),
+            "neighbour_searches": float(overflows[SEARCHES]),
             "liquid_kinetic_energy": float(0.5 * np.sum(m * np.sum(v * v, axis=1))),
             "liquid_surface_area": float(np.sum(self.particle_area.numpy()[act], dtype=np.float64)),
         }
@@ -441,6 +476,7 @@ class LiquidSystem(System):
         state[pcisph.TALLY_SUM : pcisph.DT_TALLY_MAX] = 0
         self.solver_state.assign(state)
         self.corrections.zero_()
+        self.neighbour_overflows.zero_()
 
     def heat_content(self) -> float:
         """sum m_i C_i T_i over liquid and non-fixed rigid particles [J], float64 (conservation checks)."""

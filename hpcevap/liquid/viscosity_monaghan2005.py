@@ -15,17 +15,17 @@ import warp as wp
 
 from hpcevap.liquid.boundary_akinci2012 import boundary_friction_accel
 from hpcevap.liquid.kernels import SphParams, cubic_grad
+from hpcevap.liquid.neighbor_list import NeighbourLists, liquid_neighbour
 
 
 @wp.kernel
 def nonpressure_accel_kernel(
-    grid: wp.uint64,
+    nl: NeighbourLists,
     particle_x: wp.array(dtype=wp.vec3),
     particle_v: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_density: wp.array(dtype=float),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_psi: wp.array(dtype=float),
     params: SphParams,
@@ -44,20 +44,16 @@ def nonpressure_accel_kernel(
     h = params.h
     a = gravity
     if nu > 0.0 or nu_artificial > 0.0:
-        q = wp.hash_grid_query(grid, xi, h)
-        j = wp.int32(0)
-        while wp.hash_grid_query_next(q, j):
-            if j != i and particle_active[j] != 0:
+        for k in range(nl.liquid_count[i]):  # this step's neighbour lists
+            j = liquid_neighbour(nl, i, k)
+            if j != i:
                 xij = xi - particle_x[j]
                 r = wp.length(xij)
-                if r < h:
-                    vol = float(particle_mass[j]) / particle_density[j]
-                    vx = wp.dot(vi - particle_v[j], xij)
-                    # artificial viscosity only between approaching pairs (Monaghan 1992)
-                    nu_ij = nu + wp.where(vx < 0.0, nu_artificial, 0.0)
-                    a += 10.0 * nu_ij * vol * vx / (r * r + 0.01 * h * h) * cubic_grad(xij, r, h)
+                vol = float(particle_mass[j]) / particle_density[j]
+                vx = wp.dot(vi - particle_v[j], xij)
+                # artificial viscosity only between approaching pairs (Monaghan 1992)
+                nu_ij = nu + wp.where(vx < 0.0, nu_artificial, 0.0)
+                a += 10.0 * nu_ij * vol * vx / (r * r + 0.01 * h * h) * cubic_grad(xij, r, h)
     if params.has_rigid != 0 and nu_boundary > 0.0:
-        a += boundary_friction_accel(
-            rigid_grid, rigid_x, rigid_psi, xi, vi, particle_density[i], nu_boundary, h
-        )
+        a += boundary_friction_accel(nl, i, rigid_x, rigid_psi, xi, vi, particle_density[i], nu_boundary, h)
     particle_accel[i] = a

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from hpcevap.launch import KernelLauncher
 from hpcevap.liquid.kernels import SphParams
+from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists, make_mask
 from hpcevap.liquid.surface_tension_akinci2013 import normals_kernel, surface_tension_kernel
 
 
@@ -27,23 +29,35 @@ def test_surface_tension_forces_cancel_for_unequal_weights():
     grid.build(xs, h)
     params = SphParams()
     params.h, params.rest_density, params.base_mass, params.has_rigid = h, rho0, base, 0
-    normal = wp.zeros(n, dtype=wp.vec3, device=dev)
-    wp.launch(normals_kernel, dim=n, inputs=[grid.id, xs, pm, rho, act, params, normal], device=dev)
     no_rigid = wp.zeros(1, dtype=wp.vec3, device=dev)
+    no_psi = wp.zeros(1, dtype=float, device=dev)
+    nl = make_lists(n, s, None, h, dev)
+    mask = make_mask(None, np.zeros(3), [1.0, 1.0, 1.0], h, KernelLauncher(dev))
+    overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+    sph_density = wp.zeros(n, dtype=float, device=dev)  # the jittered densities above stay the ones used
+    wp.launch(
+        build_density_kernel,
+        dim=n,
+        inputs=[grid.id, xs, pm, act, grid.id, no_rigid, no_psi, params, mask, nl, overflow, sph_density],
+        device=dev,
+    )
+    assert overflow.numpy()[0] == 0
+    normal = wp.zeros(n, dtype=wp.vec3, device=dev)
+    wp.launch(normals_kernel, dim=n, inputs=[nl, rho, act, params, normal], device=dev)
     accel = wp.zeros(n, dtype=wp.vec3, device=dev)
     wp.launch(
         surface_tension_kernel,
         dim=n,
         inputs=[
-            grid.id,
+            nl,
+            0,
             xs,
             pm,
             rho,
             normal,
             act,
-            grid.id,
             no_rigid,
-            wp.zeros(1, dtype=float, device=dev),
+            no_psi,
             params,
             1.0,
             0.0,

@@ -17,10 +17,11 @@ def test_phases_and_launches_in_algorithm_order():
     liq.step(1.0e-3)
     ran = [p for p in launcher.counts if launcher.counts[p] > before.get(p, 0)]
     assert set(ran) <= set(liq.phases) and "liquid.pressure" in ran
-    # init, warm-start accel, 4 per iteration run (a capture_while loop: graph-capturable) and the tally
+    # init, warm-start accel, 3 per iteration run (pressure, acceleration + prediction, check with the
+    # tally on the last; a capture_while loop: graph-capturable)
     iterations = int(liq.solver_state.numpy()[0])
     assert 3 <= iterations < liq.cfg.pressure_max_iterations
-    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 3 + 4 * iterations
+    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 2 + 3 * iterations
 
 
 def test_capacity_and_inactive_slots_are_skipped():

@@ -1,0 +1,318 @@
+"""Per-step neighbour lists of the liquid (Algorithm 1 line 3), shared by every neighbour pass of a step.
+
+A hash-grid query visits 27 cells h wide and tests every particle in them (6.4x the support's volume); on
+Warp's CPU back end, which runs a kernel on one thread, that search was most of each pass, and PCISPH ran it
+twice per iteration. The lists are built once per step, right after the hash grid, from the positions x of
+this step, out to the list radius R = (1 + SKIN_FRACTION) h (a Verlet skin): for each active particle i the
+liquid neighbours j (active, i itself included) with |x_i - x_j| < h, the liquid neighbours in the skin
+(h <= |x_ij| < R) and the boundary particles b with |x_i - x_b| < R. The density (paper Eq. 6) is computed
+in the same pass, and with it the kernel gradients at x that PCISPH's pressure acceleration (every
+iteration) and the surface area reuse: m_j grad W_ij per list slot and, per particle, their sum and the
+boundary's sum of psi_b grad W_ib (Akinci 2012's mirrored boundary pressure needs only that sum). Every
+pass at x (heat, non-pressure forces, pressure acceleration, surface area) reads the pairs inside h.
+
+PCISPH evaluates its densities at the predicted positions x*, which move away from x within the step: by
+dt v, and in an iteration that overshoots by much more (an 8-particle droplet pulled together by cohesion
+gets a predicted jump of ~1.2 h into the mirror under it). A pair within h at x* was within h + |x*_i - x_i|
++ |x*_j - x_j| at x, and a boundary particle within h of x*_i was within h + |x*_i - x_i| of x_i: the
+pressure pass reads the lists while that bound stays inside R (``pcisph.py``: the largest displacement of
+the last prediction is kept on the device), and otherwise searches the grids for that particle, so every
+pair inside h at x* counts, as the grid query did before the lists. Without the skin a droplet falling
+onto the mirror lost its boundary pressure in those iterations and burst (docs/performance.md).
+
+Storage is fixed at set-up (no allocation inside a step, one CUDA graph): ``max_liquid`` and
+``max_boundary`` slots per particle, laid out slot-major (index[k * capacity + i]) so that consecutive GPU
+threads read consecutive addresses; the pairs inside h fill the slots from the first, the skin's from the
+last. The maxima are ``NEIGHBOUR_HEADROOM`` times the lattice count inside R (``lattice_neighbours``): a
+liquid compressed by more than that does not occur at PCISPH's ~1 % compression. A neighbour that does not
+fit is left out of the lists (it still counts in the density of this pass) and counted in ``overflow[0]``,
+written as the diagnostic ``neighbour_overflows``; the pressure pass's grid searches are counted in
+``overflow[1]`` (``neighbour_searches``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import warp as wp
+
+from hpcevap.launch import KernelLauncher
+from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
+
+NEIGHBOUR_HEADROOM = 1.6
+"""List slots per particle over the lattice count inside the list radius (compression, disorder)."""
+
+SKIN_FRACTION = 0.2
+"""Verlet skin of the lists as a fraction of h: R = (1 + SKIN_FRACTION) h. The CFL bound (dt <= 0.4 s /
+max|v|, s = h / 2) lets a particle move 0.2 h a step, so at the bound a pair's predicted approach fits
+only when both move half of it; slower flow (every liquid scene but a splash) needs no grid search."""
+
+OVERFLOWS, SEARCHES = 0, 1
+"""Slots of the lists' counter array: neighbours left out of full lists, pressure-pass grid searches."""
+
+
+def list_radius(h: float) -> float:
+    """R = (1 + SKIN_FRACTION) h, out to which the lists hold neighbours [m]."""
+    return (1.0 + SKIN_FRACTION) * h
+
+
+MASK_CELLS_PER_SUPPORT = 2
+"""Cells of the boundary mask per support radius (finer marks fewer cells near a wall as near it)."""
+MASK_MAX_CELLS = 1 << 22
+"""Most cells of the boundary mask (coarser cells beyond; one byte each)."""
+
+
+def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, int]:
+    """Hash grid cells (h wide) per axis: enough to cover the domain and a support beyond each side (the
+    boundary's inner layers), at most ``most``. Positions hash modulo the dimensions, so a grid smaller
+    than the domain is still correct; a smaller one is faster to build (every build clears all cells) and
+    to query (the cell lookups stay in cache)."""
+    dims = [min(most, math.ceil(v / h) + 3) for v in size_m]
+    return dims[0], dims[1], dims[2]
+
+
+def lattice_neighbours(spacing: float, h: float) -> int:
+    """Points of a cubic lattice of ``spacing`` within distance < h of a lattice point (itself included)."""
+    n = int(math.ceil(h / spacing)) + 1
+    r = np.arange(-n, n + 1) * spacing
+    x = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    return int(np.count_nonzero(np.linalg.norm(x, axis=1) < h))
+
+
+@wp.struct
+class NeighbourLists:
+    """Fixed-capacity neighbour lists of one step (module docstring)."""
+
+    liquid_count: wp.array(dtype=wp.int32)
+    """liquid neighbours of particle i within h stored (i itself included), slots 0 .. count - 1"""
+    skin_count: wp.array(dtype=wp.int32)
+    """liquid neighbours of i in the skin (h <= r < R) stored, in the last skin_count slots"""
+    liquid_index: wp.array(dtype=wp.int32)
+    """liquid neighbour k of i at [k * capacity + i]"""
+    liquid_grad: wp.array(dtype=wp.vec3)
+    """m_j grad_i W(x_i - x_j) of that neighbour (within h) at this step's positions [kg m-4]"""
+    grad_sum: wp.array(dtype=wp.vec3)
+    """sum over the stored liquid neighbours of m_j grad_i W_ij [kg m-4]"""
+    boundary_grad_sum: wp.array(dtype=wp.vec3)
+    """sum over the boundary particles within h of psi_b grad_i W_ib [kg m-4]"""
+    boundary_count: wp.array(dtype=wp.int32)
+    boundary_index: wp.array(dtype=wp.int32)
+    """boundary particle k of i within R at [k * capacity + i] (an index into the layered boundary; the
+    first ``rigid_count`` of those are the rigid surface samples)"""
+    capacity: int
+    max_liquid: int
+    max_boundary: int
+    radius: float
+    """R, the list radius [m]"""
+    skin: float
+    """R - h [m]"""
+
+
+@wp.struct
+class BoundaryMask:
+    """Static cells over the domain marking where a boundary particle may be within R: the rigids do not
+    move, so a liquid particle in an unmarked cell skips the boundary grid query (most of the bulk)."""
+
+    near: wp.array(dtype=wp.uint8)
+    lo: wp.vec3
+    inv_cell: float
+    nx: int
+    ny: int
+    nz: int
+
+
+@wp.func
+def mask_near(m: BoundaryMask, x: wp.vec3) -> bool:
+    """True unless x lies in a cell of the mask with no boundary particle within R of any of its points."""
+    c = (x - m.lo) * m.inv_cell
+    if c[0] < 0.0 or c[1] < 0.0 or c[2] < 0.0:
+        return True
+    ix, iy, iz = int(c[0]), int(c[1]), int(c[2])
+    if ix >= m.nx or iy >= m.ny or iz >= m.nz:
+        return True
+    return m.near[(iz * m.ny + iy) * m.nx + ix] != wp.uint8(0)
+
+
+@wp.kernel
+def mark_mask_kernel(boundary_x: wp.array(dtype=wp.vec3), radius: float, m: BoundaryMask):
+    """Mark every cell that meets the box [x_b - R, x_b + R] (a superset of the ball of radius R)."""
+    xb = boundary_x[wp.tid()]
+    lo = (xb - wp.vec3(radius) - m.lo) * m.inv_cell
+    hi = (xb + wp.vec3(radius) - m.lo) * m.inv_cell
+    x0, y0, z0 = (
+        wp.max(int(wp.floor(lo[0])), 0),
+        wp.max(int(wp.floor(lo[1])), 0),
+        wp.max(int(wp.floor(lo[2])), 0),
+    )
+    x1 = wp.min(int(wp.floor(hi[0])), m.nx - 1)
+    y1 = wp.min(int(wp.floor(hi[1])), m.ny - 1)
+    z1 = wp.min(int(wp.floor(hi[2])), m.nz - 1)
+    for iz in range(z0, z1 + 1):
+        for iy in range(y0, y1 + 1):
+            for ix in range(x0, x1 + 1):
+                m.near[(iz * m.ny + iy) * m.nx + ix] = wp.uint8(1)
+
+
+def mask_cells(size_m: Sequence[float], h: float) -> tuple[tuple[int, int, int], float]:
+    """(cells per axis, cell width [m]) of the boundary mask over the domain, ``MASK_MAX_CELLS`` at most."""
+    size = np.asarray(size_m, np.float64)
+    cell = h / MASK_CELLS_PER_SUPPORT
+    if np.prod(np.ceil(size / cell)) > MASK_MAX_CELLS:
+        cell = float(np.cbrt(np.prod(size) / MASK_MAX_CELLS)) * 1.01
+    dims = [max(1, math.ceil(v / cell)) for v in size]
+    return (dims[0], dims[1], dims[2]), cell
+
+
+def make_mask(
+    boundary_x: wp.array | None, lo: np.ndarray, size_m: Sequence[float], h: float, launcher: KernelLauncher
+) -> BoundaryMask:
+    """The boundary mask over the box [lo, lo + size] (no boundary: one unmarked cell, never near)."""
+    m = BoundaryMask()
+    dims, cell = mask_cells(size_m, h) if boundary_x is not None else ((1, 1, 1), float(h))
+    m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=launcher.device)
+    m.lo = wp.vec3(*np.asarray(lo, np.float64))
+    m.inv_cell = 1.0 / cell
+    m.nx, m.ny, m.nz = dims
+    if boundary_x is not None and boundary_x.shape[0] > 0:
+        launcher.launch(
+            "liquid.setup", mark_mask_kernel, boundary_x.shape[0], [boundary_x, list_radius(h), m]
+        )
+    return m
+
+
+def list_sizes(spacing: float, rigid_spacing: float | None, h: float) -> tuple[int, int]:
+    """(max_liquid, max_boundary): list slots per particle (inside R); no boundary slots without rigids."""
+    radius = list_radius(h)
+    max_liquid = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(spacing, radius))
+    max_boundary = 0
+    if rigid_spacing:
+        max_boundary = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(rigid_spacing, radius))
+    return max_liquid, max_boundary
+
+
+def list_bytes_per_slot(spacing: float, rigid_spacing: float | None, h: float) -> int:
+    """Device bytes of the lists per particle slot (hpcevap/estimate.py): counts, sums, index and grad."""
+    max_liquid, max_boundary = list_sizes(spacing, rigid_spacing, h)
+    return 3 * 4 + 2 * 12 + max_liquid * (4 + 12) + max_boundary * 4
+
+
+def make_lists(
+    capacity: int, spacing: float, rigid_spacing: float | None, h: float, device: wp.context.Device
+) -> NeighbourLists:
+    """Lists for ``capacity`` particles of ``spacing`` with support h; no boundary slots without rigids."""
+    max_liquid, max_boundary = list_sizes(spacing, rigid_spacing, h)
+    nl = NeighbourLists()
+    nl.liquid_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.skin_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.liquid_index = wp.zeros(capacity * max_liquid, dtype=wp.int32, device=device)
+    nl.liquid_grad = wp.zeros(capacity * max_liquid, dtype=wp.vec3, device=device)
+    nl.grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
+    nl.boundary_grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
+    nl.boundary_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.boundary_index = wp.zeros(max(capacity * max_boundary, 1), dtype=wp.int32, device=device)
+    nl.capacity = capacity
+    nl.max_liquid = max_liquid
+    nl.max_boundary = max_boundary
+    nl.radius = list_radius(h)
+    nl.skin = nl.radius - h
+    return nl
+
+
+@wp.func
+def liquid_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    return nl.liquid_index[k * nl.capacity + i]
+
+
+@wp.func
+def skin_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    """Skin neighbour k (0 .. skin_count - 1) of i, stored from the last slot down."""
+    return nl.liquid_index[(nl.max_liquid - 1 - k) * nl.capacity + i]
+
+
+@wp.func
+def boundary_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    return nl.boundary_index[k * nl.capacity + i]
+
+
+@wp.kernel
+def build_density_kernel(
+    grid: wp.uint64,
+    particle_x: wp.array(dtype=wp.vec3),
+    particle_mass: wp.array(dtype=wp.float64),
+    particle_active: wp.array(dtype=wp.int32),
+    boundary_grid: wp.uint64,
+    boundary_x: wp.array(dtype=wp.vec3),
+    boundary_psi: wp.array(dtype=float),
+    params: SphParams,
+    mask: BoundaryMask,
+    nl: NeighbourLists,
+    overflow: wp.array(dtype=wp.int32),
+    particle_density: wp.array(dtype=float),
+):
+    """Lists of this step and rho_i = sum_j m_j W_ij + sum_b psi_b W_ib (paper Eq. 6, Akinci 2012)."""
+    i = wp.tid()
+    if particle_active[i] == 0:
+        nl.liquid_count[i] = 0
+        nl.skin_count[i] = 0
+        nl.boundary_count[i] = 0
+        nl.grad_sum[i] = wp.vec3(0.0)
+        nl.boundary_grad_sum[i] = wp.vec3(0.0)
+        particle_density[i] = params.rest_density
+        return
+    h = params.h
+    xi = particle_x[i]
+    rho = wp.float32(0.0)
+    gsum = wp.vec3(0.0)
+    c = wp.int32(0)
+    cs = wp.int32(0)
+    lost = wp.int32(0)
+    q = wp.hash_grid_query(grid, xi, nl.radius)
+    j = wp.int32(0)
+    while wp.hash_grid_query_next(q, j):
+        if particle_active[j] != 0:
+            xij = xi - particle_x[j]
+            r = wp.length(xij)
+            if r < h:
+                m_j = float(particle_mass[j])
+                rho += m_j * cubic_w(r, h)
+                if c + cs < nl.max_liquid:
+                    grad = m_j * cubic_grad(xij, r, h)
+                    nl.liquid_index[c * nl.capacity + i] = j
+                    nl.liquid_grad[c * nl.capacity + i] = grad
+                    gsum += grad
+                    c += 1
+                else:
+                    lost += 1
+            elif r < nl.radius:
+                if c + cs < nl.max_liquid:
+                    nl.liquid_index[(nl.max_liquid - 1 - cs) * nl.capacity + i] = j
+                    cs += 1
+                else:
+                    lost += 1
+    nl.liquid_count[i] = c
+    nl.skin_count[i] = cs
+    nl.grad_sum[i] = gsum
+    bsum = wp.vec3(0.0)
+    cb = wp.int32(0)
+    if params.has_rigid != 0 and mask_near(mask, xi):
+        q = wp.hash_grid_query(boundary_grid, xi, nl.radius)
+        b = wp.int32(0)
+        while wp.hash_grid_query_next(q, b):
+            xib = xi - boundary_x[b]
+            r = wp.length(xib)
+            if r < nl.radius:
+                if r < h:
+                    rho += boundary_psi[b] * cubic_w(r, h)
+                    bsum += boundary_psi[b] * cubic_grad(xib, r, h)
+                if cb < nl.max_boundary:
+                    nl.boundary_index[cb * nl.capacity + i] = b
+                    cb += 1
+                else:
+                    lost += 1
+    nl.boundary_count[i] = cb
+    nl.boundary_grad_sum[i] = bsum
+    if lost > 0:
+        wp.atomic_add(overflow, OVERFLOWS, lost)
+    particle_density[i] = rho

@@ -1,0 +1,37 @@
+"""The 8-particle droplet of sca_logo (surface tension and adhesion on) falls onto the mirror and rests there.
+
+PCISPH's first iterations on this droplet overshoot: cohesion pulls its 8 particles together, the first
+pressure it builds predicts a jump of ~1.2 h (0.7 mm) into the mirror. Its densities at those predicted
+positions must count the mirror's particles near x*, which the neighbour lists of x leave out beyond their
+skin (hpcevap/liquid/neighbor_list.py); when they were missed, the droplet burst at 0.3-0.5 m/s within 20
+steps and left the mirror.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+SCENE = Path(__file__).resolve().parents[2] / "configs" / "scenes" / "sca_logo.toml"
+TEST_RESOLUTION = ["air.cell_size_m=0.01", "surface.texel_size_m=0.001"]  # as tests/exchange
+
+
+def test_sca_logo_droplet_rests_on_the_mirror() -> None:
+    from hpcevap.validation.scene_outcome import run
+
+    d = run(str(SCENE), TEST_RESOLUTION, stop_time=0.05, every=5, keep_model=True)
+    assert d["status"] == "complete", d["status"]
+    liq = d["model"].liquid
+    act = liq.particle_active.numpy().astype(bool)
+    v = np.linalg.norm(liq.particle_v.numpy()[act], axis=1)
+    block_top = 0.0127  # the droplet's block in the scene (max_m), 2.7 mm above the mirror's face
+    for c in d["checks"]:
+        assert c["particles"] == 8 and c["on_plane"] == 8 and c["inside_rigid"] == 0, c
+        # it only falls and spreads: never above the block it starts in (a burst threw it 10 mm up)
+        assert c["z_max"] < block_top, c
+    # It fell 1.8 mm (free-fall speed 0.19 m/s) and lands within ~20 ms; after 50 ms friction (boundary
+    # viscosity 1e-4 m2/s) has it at ~0.01 m/s (0.0086 before the lists and with them). A droplet that
+    # burst moves at 0.16-0.5 m/s then (lists without the grid search of a prediction beyond the skin).
+    assert v.max() < 0.05, v
+    print(f"sca_logo droplet after {d['steps']} steps: |v|max {v.max():.4f} m/s, z {d['checks'][-1]}")
