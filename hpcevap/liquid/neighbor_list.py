@@ -4,8 +4,8 @@ A hash-grid query visits 27 cells h wide and tests every particle in them (6.4x 
 Warp's CPU back end, which runs a kernel on one thread, that search was most of each pass, and PCISPH ran it
 twice per iteration. The lists are built once per step, right after the hash grid, from the positions x of
 this step, out to the list radius R = (1 + SKIN_FRACTION) h (a Verlet skin): for each active particle i the
-liquid neighbours j (active, i itself included) with |x_i - x_j| < h, the liquid neighbours in the skin
-(h <= |x_ij| < R) and the boundary particles b with |x_i - x_b| < R. The density (paper Eq. 6) is computed
+liquid neighbours j (active, i itself included) with |x_i - x_j| < h and the boundary particles b with
+|x_i - x_b| < h, and apart from them those in the skin (h <= r < R). The density (paper Eq. 6) is computed
 in the same pass, and with it the kernel gradients at x that PCISPH's pressure acceleration (every
 iteration) and the surface area reuse: m_j grad W_ij per list slot and, per particle, their sum and the
 boundary's sum of psi_b grad W_ib (Akinci 2012's mirrored boundary pressure needs only that sum). Every
@@ -22,9 +22,10 @@ onto the mirror lost its boundary pressure in those iterations and burst (docs/p
 
 Storage is fixed at set-up (no allocation inside a step, one CUDA graph): ``max_liquid`` and
 ``max_boundary`` slots per particle, laid out slot-major (index[k * capacity + i]) so that consecutive GPU
-threads read consecutive addresses; the pairs inside h fill the slots from the first, the skin's from the
-last. The maxima are ``NEIGHBOUR_HEADROOM`` times the lattice count inside R (``lattice_neighbours``): a
-liquid compressed by more than that does not occur at PCISPH's ~1 % compression. A neighbour that does not
+threads read consecutive addresses; the pairs inside h fill a list's slots from the first, the skin's
+from the last. The maxima are ``NEIGHBOUR_HEADROOM`` times the lattice count inside R
+(``mean_neighbours``): a liquid compressed by more than that does not occur at PCISPH's ~1 %
+compression. A neighbour that does not
 fit is left out of the lists (it still counts in the density of this pass) and counted in ``overflow[0]``,
 written as the diagnostic ``neighbour_overflows``; the pressure pass's grid searches are counted in
 ``overflow[1]`` (``neighbour_searches``).
@@ -42,12 +43,13 @@ from hpcevap.launch import KernelLauncher
 from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 
 NEIGHBOUR_HEADROOM = 1.6
-"""List slots per particle over the lattice count inside the list radius (compression, disorder)."""
+"""List slots per particle over the mean count inside the list radius (compression, disorder)."""
 
-SKIN_FRACTION = 0.2
-"""Verlet skin of the lists as a fraction of h: R = (1 + SKIN_FRACTION) h. The CFL bound (dt <= 0.4 s /
-max|v|, s = h / 2) lets a particle move 0.2 h a step, so at the bound a pair's predicted approach fits
-only when both move half of it; slower flow (every liquid scene but a splash) needs no grid search."""
+SKIN_FRACTION = 0.1
+"""Verlet skin of the lists as a fraction of h: R = (1 + SKIN_FRACTION) h. Each pass over the lists costs
+about R^3, a grid search a particle-iteration far more: at 0.1 the dam break (0.25 ms steps, splashing at
+~2 m/s) needed no search in 300 steps, at 0.05 it searched 1.4 % of its densities (at 0.2 none, but every
+pass cost more; docs/performance.md). A particle at the CFL bound (0.2 h a step) is searched."""
 
 OVERFLOWS, SEARCHES = 0, 1
 """Slots of the lists' counter array: neighbours left out of full lists, pressure-pass grid searches."""
@@ -73,12 +75,12 @@ def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, i
     return dims[0], dims[1], dims[2]
 
 
-def lattice_neighbours(spacing: float, h: float) -> int:
-    """Points of a cubic lattice of ``spacing`` within distance < h of a lattice point (itself included)."""
-    n = int(math.ceil(h / spacing)) + 1
-    r = np.arange(-n, n + 1) * spacing
-    x = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
-    return int(np.count_nonzero(np.linalg.norm(x, axis=1) < h))
+def mean_neighbours(spacing: float, radius: float) -> float:
+    """Particles of volume spacing^3 within ``radius`` of one, on average (4/3 pi (radius / spacing)^3).
+
+    A lattice's count jumps where a shell of it crosses the radius (at R = 2.2 s: 33, but 57 compressed
+    by 2 %), so the slots follow the mean of a liquid at rest density instead."""
+    return 4.0 / 3.0 * math.pi * (radius / spacing) ** 3
 
 
 @wp.struct
@@ -98,9 +100,12 @@ class NeighbourLists:
     boundary_grad_sum: wp.array(dtype=wp.vec3)
     """sum over the boundary particles within h of psi_b grad_i W_ib [kg m-4]"""
     boundary_count: wp.array(dtype=wp.int32)
+    """boundary particles within h of particle i stored, slots 0 .. count - 1"""
+    boundary_skin_count: wp.array(dtype=wp.int32)
+    """boundary particles of i in the skin (h <= r < R) stored, in the last boundary_skin_count slots"""
     boundary_index: wp.array(dtype=wp.int32)
-    """boundary particle k of i within R at [k * capacity + i] (an index into the layered boundary; the
-    first ``rigid_count`` of those are the rigid surface samples)"""
+    """boundary particle k of i at [k * capacity + i] (an index into the layered boundary; the first
+    ``rigid_count`` of those are the rigid surface samples)"""
     capacity: int
     max_liquid: int
     max_boundary: int
@@ -185,17 +190,17 @@ def make_mask(
 def list_sizes(spacing: float, rigid_spacing: float | None, h: float) -> tuple[int, int]:
     """(max_liquid, max_boundary): list slots per particle (inside R); no boundary slots without rigids."""
     radius = list_radius(h)
-    max_liquid = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(spacing, radius))
+    max_liquid = math.ceil(NEIGHBOUR_HEADROOM * mean_neighbours(spacing, radius))
     max_boundary = 0
     if rigid_spacing:
-        max_boundary = math.ceil(NEIGHBOUR_HEADROOM * lattice_neighbours(rigid_spacing, radius))
+        max_boundary = math.ceil(NEIGHBOUR_HEADROOM * mean_neighbours(rigid_spacing, radius))
     return max_liquid, max_boundary
 
 
 def list_bytes_per_slot(spacing: float, rigid_spacing: float | None, h: float) -> int:
     """Device bytes of the lists per particle slot (hpcevap/estimate.py): counts, sums, index and grad."""
     max_liquid, max_boundary = list_sizes(spacing, rigid_spacing, h)
-    return 3 * 4 + 2 * 12 + max_liquid * (4 + 12) + max_boundary * 4
+    return 4 * 4 + 2 * 12 + max_liquid * (4 + 12) + max_boundary * 4
 
 
 def make_lists(
@@ -211,6 +216,7 @@ def make_lists(
     nl.grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
     nl.boundary_grad_sum = wp.zeros(capacity, dtype=wp.vec3, device=device)
     nl.boundary_count = wp.zeros(capacity, dtype=wp.int32, device=device)
+    nl.boundary_skin_count = wp.zeros(capacity, dtype=wp.int32, device=device)
     nl.boundary_index = wp.zeros(max(capacity * max_boundary, 1), dtype=wp.int32, device=device)
     nl.capacity = capacity
     nl.max_liquid = max_liquid
@@ -236,6 +242,12 @@ def boundary_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
     return nl.boundary_index[k * nl.capacity + i]
 
 
+@wp.func
+def boundary_skin_neighbour(nl: NeighbourLists, i: int, k: int) -> int:
+    """Boundary skin neighbour k (0 .. boundary_skin_count - 1) of i, stored from the last slot down."""
+    return nl.boundary_index[(nl.max_boundary - 1 - k) * nl.capacity + i]
+
+
 @wp.kernel
 def build_density_kernel(
     grid: wp.uint64,
@@ -257,6 +269,7 @@ def build_density_kernel(
         nl.liquid_count[i] = 0
         nl.skin_count[i] = 0
         nl.boundary_count[i] = 0
+        nl.boundary_skin_count[i] = 0
         nl.grad_sum[i] = wp.vec3(0.0)
         nl.boundary_grad_sum[i] = wp.vec3(0.0)
         particle_density[i] = params.rest_density
@@ -268,12 +281,15 @@ def build_density_kernel(
     c = wp.int32(0)
     cs = wp.int32(0)
     lost = wp.int32(0)
+    radius2 = nl.radius * nl.radius
     q = wp.hash_grid_query(grid, xi, nl.radius)
     j = wp.int32(0)
     while wp.hash_grid_query_next(q, j):
-        if particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
+        xij = xi - particle_x[j]
+        r2 = wp.dot(xij, xij)
+        # most candidates of the 27 cells lie beyond R: rejected on r^2, before the square root
+        if r2 < radius2 and particle_active[j] != 0:
+            r = wp.sqrt(r2)
             if r < h:
                 m_j = float(particle_mass[j])
                 rho += m_j * cubic_w(r, h)
@@ -285,7 +301,7 @@ def build_density_kernel(
                     c += 1
                 else:
                     lost += 1
-            elif r < nl.radius:
+            else:
                 if c + cs < nl.max_liquid:
                     nl.liquid_index[(nl.max_liquid - 1 - cs) * nl.capacity + i] = j
                     cs += 1
@@ -296,22 +312,30 @@ def build_density_kernel(
     nl.grad_sum[i] = gsum
     bsum = wp.vec3(0.0)
     cb = wp.int32(0)
+    cbs = wp.int32(0)
     if params.has_rigid != 0 and mask_near(mask, xi):
         q = wp.hash_grid_query(boundary_grid, xi, nl.radius)
         b = wp.int32(0)
         while wp.hash_grid_query_next(q, b):
             xib = xi - boundary_x[b]
-            r = wp.length(xib)
-            if r < nl.radius:
+            r2 = wp.dot(xib, xib)
+            if r2 < radius2:
+                r = wp.sqrt(r2)
                 if r < h:
                     rho += boundary_psi[b] * cubic_w(r, h)
                     bsum += boundary_psi[b] * cubic_grad(xib, r, h)
-                if cb < nl.max_boundary:
-                    nl.boundary_index[cb * nl.capacity + i] = b
-                    cb += 1
+                    if cb + cbs < nl.max_boundary:
+                        nl.boundary_index[cb * nl.capacity + i] = b
+                        cb += 1
+                    else:
+                        lost += 1
+                elif cb + cbs < nl.max_boundary:
+                    nl.boundary_index[(nl.max_boundary - 1 - cbs) * nl.capacity + i] = b
+                    cbs += 1
                 else:
                     lost += 1
     nl.boundary_count[i] = cb
+    nl.boundary_skin_count[i] = cbs
     nl.boundary_grad_sum[i] = bsum
     if lost > 0:
         wp.atomic_add(overflow, OVERFLOWS, lost)

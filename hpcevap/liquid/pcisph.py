@@ -31,6 +31,7 @@ from hpcevap.liquid.neighbor_list import (
     BoundaryMask,
     NeighbourLists,
     boundary_neighbour,
+    boundary_skin_neighbour,
     liquid_neighbour,
     mask_near,
     skin_neighbour,
@@ -135,6 +136,9 @@ def pcisph_pressure_kernel(
     if d_i <= nl.skin:
         for k in range(nl.boundary_count[i]):
             b = boundary_neighbour(nl, i, k)
+            rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
+        for k in range(nl.boundary_skin_count[i]):
+            b = boundary_skin_neighbour(nl, i, k)
             rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     elif params.has_rigid != 0 and mask_near(mask, xi):
         q = wp.hash_grid_query(boundary_grid, xi, h)

@@ -13,9 +13,10 @@ from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w_np
 from hpcevap.liquid.neighbor_list import (
     OVERFLOWS,
     SEARCHES,
+    SKIN_FRACTION,
     build_density_kernel,
-    lattice_neighbours,
     list_radius,
+    list_sizes,
     make_lists,
     make_mask,
 )
@@ -75,7 +76,8 @@ def test_lists_and_density_match_brute_force(device: str) -> None:
     x, xb, mass, psi, active, h, nl, overflow, density, _ = _setup(device)
     n, cap, radius = len(x), nl.capacity, list_radius(h)
     count, skin, index = nl.liquid_count.numpy(), nl.skin_count.numpy(), nl.liquid_index.numpy()
-    bcount, bindex = nl.boundary_count.numpy(), nl.boundary_index.numpy()
+    bcount, bskin = nl.boundary_count.numpy(), nl.boundary_skin_count.numpy()
+    bindex = nl.boundary_index.numpy()
     grad, gsum, bsum = nl.liquid_grad.numpy(), nl.grad_sum.numpy(), nl.boundary_grad_sum.numpy()
     assert overflow.numpy()[OVERFLOWS] == 0
     assert nl.radius == pytest.approx(radius) and nl.skin == pytest.approx(radius - h)
@@ -83,7 +85,7 @@ def test_lists_and_density_match_brute_force(device: str) -> None:
     rho = density.numpy()
     for i in range(n):
         if not active[i]:
-            assert count[i] == 0 and skin[i] == 0 and bcount[i] == 0
+            assert count[i] == 0 and skin[i] == 0 and bcount[i] == 0 and bskin[i] == 0
             continue
         d = np.linalg.norm(x[i] - x, axis=1)
         edge = _edge(d, h) | _edge(d, radius)
@@ -94,9 +96,11 @@ def test_lists_and_density_match_brute_force(device: str) -> None:
         assert got - edge == inner - edge
         assert got_skin - edge == shell - edge
         db = np.linalg.norm(x[i] - xb32, axis=1)
-        bedge = _edge(db, radius)
+        bedge = _edge(db, h) | _edge(db, radius)
         bgot = {int(bindex[k * cap + i]) for k in range(bcount[i])}
-        assert bgot - bedge == set(np.flatnonzero(db < radius)) - bedge
+        bgot_skin = {int(bindex[(nl.max_boundary - 1 - k) * cap + i]) for k in range(bskin[i])}
+        assert bgot - bedge == set(np.flatnonzero(db < h)) - bedge
+        assert bgot_skin - bedge == set(np.flatnonzero((db >= h) & (db < radius))) - bedge
         # Eq. 6 in float64 against the float32 kernel sum: 1e-5 relative covers the float32 accumulation
         ref = np.sum(mass * cubic_w_np(d, h) * (active != 0)) + np.sum(psi * cubic_w_np(db, h))
         assert rho[i] == pytest.approx(ref, rel=1e-5)
@@ -168,11 +172,11 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
 
 @pytest.mark.parametrize("device", DEVICES)
 def test_predicted_densities_within_the_skin_use_the_lists(device: str) -> None:
-    # every particle moved by less than half the skin (0.2 h): each pair within h at x* is in the lists
+    # every particle moved by less than half the skin: each pair within h at x* is in the lists
     rng = np.random.default_rng(3)
     h = 2e-3
     v = rng.normal(size=(300, 3))
-    shift = 0.45 * 0.2 * h * v / np.linalg.norm(v, axis=1)[:, None]
+    shift = 0.45 * SKIN_FRACTION * h * v / np.linalg.norm(v, axis=1)[:, None]
     got, ref, searches = _predicted_density(device, shift)
     assert searches == 0
     # float32 sums against float64: 1e-5 relative (as above)
@@ -193,13 +197,22 @@ def test_predicted_densities_beyond_the_skin_search_the_grids(device: str) -> No
     assert searches > 0
 
 
+def _lattice_neighbours(spacing: float, radius: float) -> int:
+    """Points of a cubic lattice of ``spacing`` within distance < radius of a lattice point (itself too)."""
+    n = int(np.ceil(radius / spacing)) + 1
+    r = np.arange(-n, n + 1) * spacing
+    x = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    return int(np.count_nonzero(np.linalg.norm(x, axis=1) < radius))
+
+
 def test_slots_cover_a_compressed_lattice() -> None:
-    # the lattice count within R = 1.2 h = 2.4 s is 57 (r^2 < 5.76 s^2: the 27 inside h = 2 s and the 30 at
-    # r^2 = 4, 5); the lists hold 1.6x, 92: a lattice compressed isotropically by 10 % (spacing 0.9 s, far
-    # beyond PCISPH's 1 % tolerance) fits, as did the dam break's most crowded particle (docs/performance.md)
+    # The slots are 1.6x the mean count within R = 1.1 h = 2.2 s (4/3 pi 2.2^3 = 44.6): 72. A lattice's
+    # count is 33 there and jumps to 57 once compressed by 2 % (the shell at sqrt(5) s crosses R); a
+    # lattice compressed isotropically by 10 % (spacing 0.9 s, far beyond PCISPH's 1 % tolerance) still
+    # fits, as did the dam break's most crowded particle (docs/performance.md).
     s, h = 1e-3, 2e-3
-    assert lattice_neighbours(s, h) == 27
-    assert lattice_neighbours(s, list_radius(h)) == 57
-    assert lattice_neighbours(0.9 * s, list_radius(h)) <= int(
-        np.ceil(1.6 * lattice_neighbours(s, list_radius(h)))
-    )
+    max_liquid, max_boundary = list_sizes(s, s, h)
+    assert max_liquid == max_boundary == 72
+    assert _lattice_neighbours(s, list_radius(h)) == 33
+    assert _lattice_neighbours(0.98 * s, list_radius(h)) == 57
+    assert _lattice_neighbours(0.9 * s, list_radius(h)) <= max_liquid
