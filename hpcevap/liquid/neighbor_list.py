@@ -39,7 +39,6 @@ from collections.abc import Sequence
 import numpy as np
 import warp as wp
 
-from hpcevap.launch import KernelLauncher
 from hpcevap.liquid.kernels import SphParams, cubic_grad, cubic_w
 
 NEIGHBOUR_HEADROOM = 1.6
@@ -47,8 +46,8 @@ NEIGHBOUR_HEADROOM = 1.6
 
 SKIN_FRACTION = 0.1
 """Verlet skin of the lists as a fraction of h: R = (1 + SKIN_FRACTION) h. Each pass over the lists costs
-about R^3, a grid search a particle-iteration far more: at 0.1 the dam break (0.25 ms steps, splashing at
-~2 m/s) needed no search in 300 steps, at 0.05 it searched 1.4 % of its densities (at 0.2 none, but every
+about R^3, a grid search a particle-iteration far more: at 0.1 the dam break (0.25 ms steps, its front at
+1.2 m/s) needed no search in 300 steps, at 0.05 it searched 1.4 % of its densities (at 0.2 none, but every
 pass cost more; docs/performance.md). A particle at the CFL bound (0.2 h a step) is searched."""
 
 OVERFLOWS, SEARCHES = 0, 1
@@ -60,10 +59,10 @@ def list_radius(h: float) -> float:
     return (1.0 + SKIN_FRACTION) * h
 
 
-MASK_CELLS_PER_SUPPORT = 2
-"""Cells of the boundary mask per support radius (finer marks fewer cells near a wall as near it)."""
-MASK_MAX_CELLS = 1 << 22
-"""Most cells of the boundary mask (coarser cells beyond; one byte each)."""
+CELLS_PER_RADIUS = 2
+"""Boundary cells per list radius (finer: fewer candidates a cell, more entries)."""
+BOUNDARY_TABLE_DIM = 64
+"""Most rows of the boundary cells' table per axis (cells hash modulo it: 1 MiB of row starts at most)."""
 
 
 def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, int]:
@@ -116,74 +115,106 @@ class NeighbourLists:
 
 
 @wp.struct
-class BoundaryMask:
-    """Static cells over the domain marking where a boundary particle may be within R: the rigids do not
-    move, so a liquid particle in an unmarked cell skips the boundary grid query (most of the bulk)."""
+class BoundaryCells:
+    """The rigids do not move: static cells R / 2 wide over the boundary's bounding box grown by R, and for
+    each the boundary particles within R of any of its points, in a table of compressed rows (the row of
+    cell c is ``index[start[c] .. start[c + 1] - 1]``). Cells hash into the table modulo its dimensions
+    (at most ``BOUNDARY_TABLE_DIM`` per axis), as a hash grid's do: cells that share a row read each
+    other's particles too, far away and rejected on distance. A liquid particle reads its cell's row
+    instead of a 27-cell hash-grid query, whose candidates on the dam break's layered walls are ~13 for each
+    boundary particle within R (3.5 here); outside the box a particle reads none."""
 
-    near: wp.array(dtype=wp.uint8)
+    start: wp.array(dtype=wp.int32)
+    index: wp.array(dtype=wp.int32)
     lo: wp.vec3
     inv_cell: float
+    bx: int
+    by: int
+    bz: int
+    """cells of the box per axis"""
     nx: int
     ny: int
     nz: int
+    """rows of the table per axis"""
 
 
 @wp.func
-def mask_near(m: BoundaryMask, x: wp.vec3) -> bool:
-    """True unless x lies in a cell of the mask with no boundary particle within R of any of its points."""
+def boundary_cell(m: BoundaryCells, x: wp.vec3) -> int:
+    """The table row of x's cell, -1 outside the cells' box (no boundary particle within R there)."""
     c = (x - m.lo) * m.inv_cell
     if c[0] < 0.0 or c[1] < 0.0 or c[2] < 0.0:
-        return True
+        return -1
     ix, iy, iz = int(c[0]), int(c[1]), int(c[2])
-    if ix >= m.nx or iy >= m.ny or iz >= m.nz:
-        return True
-    return m.near[(iz * m.ny + iy) * m.nx + ix] != wp.uint8(0)
+    if ix >= m.bx or iy >= m.by or iz >= m.bz:
+        return -1
+    return ((iz % m.nz) * m.ny + iy % m.ny) * m.nx + ix % m.nx
 
 
-@wp.kernel
-def mark_mask_kernel(boundary_x: wp.array(dtype=wp.vec3), radius: float, m: BoundaryMask):
-    """Mark every cell that meets the box [x_b - R, x_b + R] (a superset of the ball of radius R)."""
-    xb = boundary_x[wp.tid()]
-    lo = (xb - wp.vec3(radius) - m.lo) * m.inv_cell
-    hi = (xb + wp.vec3(radius) - m.lo) * m.inv_cell
-    x0, y0, z0 = (
-        wp.max(int(wp.floor(lo[0])), 0),
-        wp.max(int(wp.floor(lo[1])), 0),
-        wp.max(int(wp.floor(lo[2])), 0),
-    )
-    x1 = wp.min(int(wp.floor(hi[0])), m.nx - 1)
-    y1 = wp.min(int(wp.floor(hi[1])), m.ny - 1)
-    z1 = wp.min(int(wp.floor(hi[2])), m.nz - 1)
-    for iz in range(z0, z1 + 1):
-        for iy in range(y0, y1 + 1):
-            for ix in range(x0, x1 + 1):
-                m.near[(iz * m.ny + iy) * m.nx + ix] = wp.uint8(1)
-
-
-def mask_cells(size_m: Sequence[float], h: float) -> tuple[tuple[int, int, int], float]:
-    """(cells per axis, cell width [m]) of the boundary mask over the domain, ``MASK_MAX_CELLS`` at most."""
-    size = np.asarray(size_m, np.float64)
-    cell = h / MASK_CELLS_PER_SUPPORT
-    if np.prod(np.ceil(size / cell)) > MASK_MAX_CELLS:
-        cell = float(np.cbrt(np.prod(size) / MASK_MAX_CELLS)) * 1.01
-    dims = [max(1, math.ceil(v / cell)) for v in size]
+def boundary_table_dims(extent_m: Sequence[float], h: float) -> tuple[tuple[int, int, int], float]:
+    """(rows of the table per axis, cell width [m]) for cells over a box of ``extent_m``."""
+    cell = list_radius(h) / CELLS_PER_RADIUS
+    dims = [min(BOUNDARY_TABLE_DIM, max(1, math.ceil(v / cell))) for v in extent_m]
     return (dims[0], dims[1], dims[2]), cell
 
 
-def make_mask(
-    boundary_x: wp.array | None, lo: np.ndarray, size_m: Sequence[float], h: float, launcher: KernelLauncher
-) -> BoundaryMask:
-    """The boundary mask over the box [lo, lo + size] (no boundary: one unmarked cell, never near)."""
-    m = BoundaryMask()
-    dims, cell = mask_cells(size_m, h) if boundary_x is not None else ((1, 1, 1), float(h))
-    m.near = wp.zeros(dims[0] * dims[1] * dims[2], dtype=wp.uint8, device=launcher.device)
-    m.lo = wp.vec3(*np.asarray(lo, np.float64))
+def boundary_cell_entries(cell: float, radius: float) -> float:
+    """Cells within ``radius`` of a point, on average: the volume of a cell grown by the radius (Steiner:
+    a^3 + 6 a^2 R + 3 pi a R^2 + 4/3 pi R^3) over a^3; entries per boundary particle (hpcevap/estimate.py)."""
+    a, r = cell, radius
+    return (a**3 + 6.0 * a * a * r + 3.0 * math.pi * a * r * r + 4.0 / 3.0 * math.pi * r**3) / a**3
+
+
+def boundary_cells_bytes(extent_m: Sequence[float], h: float, boundary_particles: int) -> int:
+    """Device bytes of the boundary cells over a box of ``extent_m`` (hpcevap/estimate.py): a row start per
+    table row and ``boundary_cell_entries`` int32 entries per boundary particle (fewer near the faces)."""
+    dims, cell = boundary_table_dims(extent_m, h)
+    entries = boundary_cell_entries(cell, list_radius(h)) * boundary_particles
+    return int(4 * (math.prod(dims) + 1) + 4 * math.ceil(entries))
+
+
+def make_boundary_cells(boundary_x: np.ndarray | None, h: float, device: wp.context.Device) -> BoundaryCells:
+    """The boundary cells of the particles ``boundary_x`` [m] (float32 positions, as on the device); none:
+    one empty cell. Built on the host at set-up."""
+    m = BoundaryCells()
+    radius = list_radius(h)
+    if boundary_x is None or len(boundary_x) == 0:
+        m.start = wp.zeros(2, dtype=wp.int32, device=device)
+        m.index = wp.zeros(1, dtype=wp.int32, device=device)
+        m.lo, m.inv_cell = wp.vec3(0.0), 1.0 / radius
+        m.bx = m.by = m.bz = m.nx = m.ny = m.nz = 1
+        return m
+    xb = np.asarray(boundary_x, np.float32).astype(np.float64)
+    lo = xb.min(0) - radius
+    extent = xb.max(0) + radius - lo
+    dims, cell = boundary_table_dims(extent, h)
+    box = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
+    table = np.array(dims)
+    # a float32 distance may round below the float64 one: a margin keeps each row a superset
+    reach = radius * (1.0 + 1e-5) + 1e-9
+    span = int(math.ceil(2.0 * reach / cell)) + 2
+    off = np.stack(np.meshgrid(*[np.arange(span)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    rows, parts = [], []
+    for k0 in range(0, len(xb), 8192):
+        p = xb[k0 : k0 + 8192]
+        first = np.floor((p - reach - lo) / cell).astype(np.int64)
+        c = first[:, None, :] + off[None]  # (n, span^3, 3)
+        c_lo = lo + c * cell
+        gap = np.maximum(np.maximum(c_lo - p[:, None], p[:, None] - (c_lo + cell)), 0.0)
+        keep = (np.einsum("nkd,nkd->nk", gap, gap) < reach * reach) & np.all((c >= 0) & (c < box), axis=2)
+        n_idx, k_idx = np.nonzero(keep)
+        t = c[n_idx, k_idx] % table
+        rows.append((t[:, 2] * dims[1] + t[:, 1]) * dims[0] + t[:, 0])
+        parts.append(n_idx + k0)
+    # a particle near two cells that share a row is listed there once
+    pairs = np.unique(np.stack([np.concatenate(rows), np.concatenate(parts)], 1), axis=0)
+    start = np.zeros(math.prod(dims) + 1, np.int64)
+    np.cumsum(np.bincount(pairs[:, 0], minlength=math.prod(dims)), out=start[1:])
+    m.start = wp.array(start.astype(np.int32), dtype=wp.int32, device=device)
+    m.index = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=device)
+    m.lo = wp.vec3(*lo)
     m.inv_cell = 1.0 / cell
+    m.bx, m.by, m.bz = (int(v) for v in box)
     m.nx, m.ny, m.nz = dims
-    if boundary_x is not None and boundary_x.shape[0] > 0:
-        launcher.launch(
-            "liquid.setup", mark_mask_kernel, boundary_x.shape[0], [boundary_x, list_radius(h), m]
-        )
     return m
 
 
@@ -254,11 +285,10 @@ def build_density_kernel(
     particle_x: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
-    boundary_grid: wp.uint64,
     boundary_x: wp.array(dtype=wp.vec3),
     boundary_psi: wp.array(dtype=float),
     params: SphParams,
-    mask: BoundaryMask,
+    cells: BoundaryCells,
     nl: NeighbourLists,
     overflow: wp.array(dtype=wp.int32),
     particle_density: wp.array(dtype=float),
@@ -313,10 +343,10 @@ def build_density_kernel(
     bsum = wp.vec3(0.0)
     cb = wp.int32(0)
     cbs = wp.int32(0)
-    if params.has_rigid != 0 and mask_near(mask, xi):
-        q = wp.hash_grid_query(boundary_grid, xi, nl.radius)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(q, b):
+    cell = wp.where(params.has_rigid != 0, boundary_cell(cells, xi), -1)
+    if cell >= 0:
+        for k in range(cells.start[cell], cells.start[cell + 1]):
+            b = cells.index[k]
             xib = xi - boundary_x[b]
             r2 = wp.dot(xib, xib)
             if r2 < radius2:

@@ -28,12 +28,12 @@ import warp as wp
 from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w
 from hpcevap.liquid.neighbor_list import (
     SEARCHES,
-    BoundaryMask,
+    BoundaryCells,
     NeighbourLists,
+    boundary_cell,
     boundary_neighbour,
     boundary_skin_neighbour,
     liquid_neighbour,
-    mask_near,
     skin_neighbour,
 )
 
@@ -94,10 +94,9 @@ def pcisph_pressure_kernel(
     particle_x_pred: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
-    boundary_grid: wp.uint64,
     boundary_x: wp.array(dtype=wp.vec3),
     boundary_psi: wp.array(dtype=float),
-    mask: BoundaryMask,
+    cells: BoundaryCells,
     nl: NeighbourLists,
     params: SphParams,
     delta_dt2: float,
@@ -110,7 +109,7 @@ def pcisph_pressure_kernel(
     was within h + d_i + d_j at x (d = |x* - x|, d_j <= the prediction's largest): the lists hold every
     pair out to R, so they serve while that fits; else the liquid grid is searched around x_i out to
     h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i: the lists serve while
-    d_i fits the skin, else the boundary grid is searched at x*_i."""
+    d_i fits the skin, else x*_i's boundary cell is read (its row holds every one within R > h)."""
     i = wp.tid()
     if solver_state[CONVERGED] != 0 or particle_active[i] == 0:
         return
@@ -140,11 +139,12 @@ def pcisph_pressure_kernel(
         for k in range(nl.boundary_skin_count[i]):
             b = boundary_skin_neighbour(nl, i, k)
             rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
-    elif params.has_rigid != 0 and mask_near(mask, xi):
-        q = wp.hash_grid_query(boundary_grid, xi, h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(q, b):
-            rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
+    elif params.has_rigid != 0:
+        cell = boundary_cell(cells, xi)
+        if cell >= 0:
+            for k in range(cells.start[cell], cells.start[cell + 1]):
+                b = cells.index[k]
+                rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     err = rho - params.rest_density
     particle_pressure[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
     compression = wp.max(err, 0.0) / params.rest_density
@@ -266,10 +266,9 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.particle_x_pred,
         liq.particle_mass,
         liq.particle_active,
-        liq.boundary_grid.id,
         liq.boundary_x,
         liq.boundary_psi,
-        liq.boundary_mask,
+        liq.boundary_cells,
         liq.neighbours,
         p,
         liq.delta_dt2 / (dt * dt),

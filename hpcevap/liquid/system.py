@@ -33,8 +33,8 @@ from hpcevap.liquid.neighbor_list import (
     build_density_kernel,
     grid_dims,
     list_radius,
+    make_boundary_cells,
     make_lists,
-    make_mask,
 )
 from hpcevap.liquid.surface_area_orthmann2013 import flat_surface_alpha, surface_area_kernel
 from hpcevap.liquid.surface_tension_akinci2013 import SurfaceTensionAkinci2013, cohesion_accel_bound
@@ -149,10 +149,11 @@ class LiquidSystem(System):
         self._setup_rigids(rigids, scene)
         rigid_spacing = rigids.spacing_m if self.rigid_count else None
         self.neighbours = make_lists(cap, s, rigid_spacing, h, dev)
-        self.boundary_mask = make_mask(
-            self.boundary_x if self.rigid_count else None, np.asarray(dom.origin_m), dom.size_m, h, launcher
-        )
         """this step's liquid and boundary neighbours of every particle (neighbor_list.py)"""
+        self.boundary_cells = make_boundary_cells(
+            self.boundary_x.numpy() if self.rigid_count else None, h, dev
+        )
+        """static rows of the boundary particles near each cell (neighbor_list.py)"""
         self.neighbour_overflows = wp.zeros(2, dtype=wp.int32, device=dev)
         """since the last record: neighbours left out of full lists, pressure-pass grid searches"""
         self.params = SphParams()
@@ -244,7 +245,7 @@ class LiquidSystem(System):
         self.boundary_psi = wp.zeros(max(self.boundary_count, 1), dtype=float, device=dev)
         """Akinci 2012 psi_b = rho0 V_b of the layered boundary [kg]"""
         self.boundary_grid = wp.HashGrid(*self.grid_dims, device=dev)
-        self.boundary_grid.build(self.boundary_x, self.list_radius)
+        self.boundary_grid.build(self.boundary_x, self.support_radius)
         self.shapes = DeviceShapes(list(scene.config.rigid), scene.directory, str(dev))
         dom = scene.config.domain
         self.domain_lo = wp.vec3(*dom.origin_m)
@@ -336,11 +337,10 @@ class LiquidSystem(System):
                 self.particle_x,
                 self.particle_mass,
                 self.particle_active,
-                self.boundary_grid.id,
                 self.boundary_x,
                 self.boundary_psi,
                 self.params,
-                self.boundary_mask,
+                self.boundary_cells,
                 self.neighbours,
                 self.neighbour_overflows,
                 self.particle_density,

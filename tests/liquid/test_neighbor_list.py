@@ -17,8 +17,8 @@ from hpcevap.liquid.neighbor_list import (
     build_density_kernel,
     list_radius,
     list_sizes,
+    make_boundary_cells,
     make_lists,
-    make_mask,
 )
 from hpcevap.model import init_warp
 
@@ -39,31 +39,21 @@ def _setup(device: str, n: int = 300, n_b: int = 200, max_liquid: int | None = N
     launcher = KernelLauncher(device)
     f32 = lambda a: wp.array(a.astype(np.float32), dtype=wp.vec3, device=device)  # noqa: E731
     px, bx = f32(x), f32(xb)
-    grid, bgrid = wp.HashGrid(8, 8, 8, device=device), wp.HashGrid(8, 8, 8, device=device)
+    grid = wp.HashGrid(8, 8, 8, device=device)
     grid.build(px, list_radius(h))
-    bgrid.build(bx, list_radius(h))
     params = SphParams()
     params.h, params.rest_density, params.base_mass, params.has_rigid = h, rho0, 1e-6, 1
     nl = make_lists(n, s, s, h, device)
     if max_liquid is not None:
         nl.max_liquid = max_liquid
-    mask = make_mask(bx, np.array([-0.01, -0.01, -0.01]), [0.03, 0.03, 0.03], h, launcher)
+    cells = make_boundary_cells(xb, h, device)
     overflow = wp.zeros(2, dtype=wp.int32, device=device)
     density = wp.zeros(n, dtype=float, device=device)
     args = [grid.id, px, wp.array(mass, dtype=wp.float64, device=device), wp.array(active, device=device)]
-    args += [
-        bgrid.id,
-        bx,
-        wp.array(psi.astype(np.float32), device=device),
-        params,
-        mask,
-        nl,
-        overflow,
-        density,
-    ]
+    args += [bx, wp.array(psi.astype(np.float32), device=device), params, cells, nl, overflow, density]
     launcher.launch("liquid.neighbours", build_density_kernel, n, args)
     x32 = x.astype(np.float32).astype(np.float64)
-    return x32, xb, mass, psi, active, h, nl, overflow, density, (launcher, args, (grid, bgrid))
+    return x32, xb, mass, psi, active, h, nl, overflow, density, (launcher, args, grid)
 
 
 def _edge(d: np.ndarray, r: float) -> set[int]:
@@ -125,6 +115,31 @@ def test_lists_and_density_match_brute_force(device: str) -> None:
 
 
 @pytest.mark.parametrize("device", DEVICES)
+def test_boundary_rows_that_share_a_table_row(device: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a table of 3 rows per axis over the plate's 12 x 12 x 5 cells: cells 3 apart share a row, and the
+    # lists must still hold exactly the plate particles within h and R of each liquid particle
+    import hpcevap.liquid.neighbor_list as neighbor_list
+
+    monkeypatch.setattr(neighbor_list, "BOUNDARY_TABLE_DIM", 3)
+    x, xb, _, _, active, h, nl, overflow, _, _ = _setup(device)
+    cap, radius = nl.capacity, list_radius(h)
+    bcount, bskin, bindex = (
+        nl.boundary_count.numpy(),
+        nl.boundary_skin_count.numpy(),
+        nl.boundary_index.numpy(),
+    )
+    xb32 = xb.astype(np.float32).astype(np.float64)
+    assert overflow.numpy()[OVERFLOWS] == 0
+    for i in np.flatnonzero(active):
+        db = np.linalg.norm(x[i] - xb32, axis=1)
+        bedge = _edge(db, h) | _edge(db, radius)
+        got = {int(bindex[k * cap + i]) for k in range(bcount[i])}
+        got_skin = {int(bindex[(nl.max_boundary - 1 - k) * cap + i]) for k in range(bskin[i])}
+        assert got - bedge == set(np.flatnonzero(db < h)) - bedge
+        assert got_skin - bedge == set(np.flatnonzero((db >= h) & (db < radius))) - bedge
+
+
+@pytest.mark.parametrize("device", DEVICES)
 def test_full_lists_count_what_they_leave_out(device: str) -> None:
     x, _, _, _, active, h, nl, overflow, _, _ = _setup(device, max_liquid=5)
     count, skin = nl.liquid_count.numpy(), nl.skin_count.numpy()
@@ -138,10 +153,10 @@ def test_full_lists_count_what_they_leave_out(device: str) -> None:
 
 def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """rho* from PCISPH's pressure pass at x* = x + shift (lists of x) and the brute-force sum at x*."""
-    x, xb, mass, psi, active, h, nl, overflow, _, (launcher, args, grids) = _setup(device)
+    x, xb, mass, psi, active, h, nl, overflow, _, (launcher, args, grid) = _setup(device)
     n = len(x)
     x_pred = (x + shift).astype(np.float32)
-    params = args[7]
+    params = args[6]
     # delta = 1 and rho0 -> 0: the pressure pass leaves p_i = rho*_i - rho0 = rho*_i
     params.rest_density = 1e-9
     solver_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=device)
@@ -150,13 +165,13 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
     err[pcisph.DISPLACEMENT] = d.max()  # as the accelerations' pass leaves it
     solver_error = wp.array(err, dtype=float, device=device)
     pressure = wp.zeros(n, dtype=float, device=device)
-    grid, px, m, act, bgrid, bx, bpsi, _, mask = args[:9]
+    grid_id, px, m, act, bx, bpsi, _, cells = args[:8]
     launcher.launch(
         "liquid.pressure",
         pcisph.pcisph_pressure_kernel,
         n,
-        [grid, px, wp.array(x_pred, dtype=wp.vec3, device=device), m, act, bgrid, bx, bpsi, mask, nl,
-         params, 1.0, solver_state, pressure, solver_error, overflow],
+        [grid_id, px, wp.array(x_pred, dtype=wp.vec3, device=device), m, act, bx, bpsi, cells, nl, params,
+         1.0, solver_state, pressure, solver_error, overflow],
     )  # fmt: skip
     xp = x_pred.astype(np.float64)
     xb32 = xb.astype(np.float32).astype(np.float64)
@@ -166,7 +181,7 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
         1
     )
     act_b = active != 0
-    del grids  # the hash grids (args hold only their ids) lived until the launch
+    del grid  # the hash grid (args hold only its id) lived until the launch
     return pressure.numpy()[act_b], ref[act_b], int(overflow.numpy()[SEARCHES])
 
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from hpcevap.launch import KernelLauncher
 from hpcevap.liquid.kernels import SphParams
-from hpcevap.liquid.neighbor_list import build_density_kernel, make_lists, make_mask
+from hpcevap.liquid.neighbor_list import build_density_kernel, make_boundary_cells, make_lists
 from hpcevap.liquid.surface_tension_akinci2013 import normals_kernel, surface_tension_kernel
 
 
@@ -32,13 +31,13 @@ def test_surface_tension_forces_cancel_for_unequal_weights():
     no_rigid = wp.zeros(1, dtype=wp.vec3, device=dev)
     no_psi = wp.zeros(1, dtype=float, device=dev)
     nl = make_lists(n, s, None, h, dev)
-    mask = make_mask(None, np.zeros(3), [1.0, 1.0, 1.0], h, KernelLauncher(dev))
-    overflow = wp.zeros(1, dtype=wp.int32, device=dev)
+    cells = make_boundary_cells(None, h, dev)
+    overflow = wp.zeros(2, dtype=wp.int32, device=dev)
     sph_density = wp.zeros(n, dtype=float, device=dev)  # the jittered densities above stay the ones used
     wp.launch(
         build_density_kernel,
         dim=n,
-        inputs=[grid.id, xs, pm, act, grid.id, no_rigid, no_psi, params, mask, nl, overflow, sph_density],
+        inputs=[grid.id, xs, pm, act, no_rigid, no_psi, params, cells, nl, overflow, sph_density],
         device=dev,
     )
     assert overflow.numpy()[0] == 0
