@@ -5,30 +5,31 @@ Warp's CPU back end, which runs a kernel on one thread, that search was most of 
 twice per iteration. The lists are built once per step, right after the hash grid, from the positions x of
 this step, out to the list radius R = (1 + SKIN_FRACTION) h (a Verlet skin): for each active particle i the
 liquid neighbours j (active, i itself included) with |x_i - x_j| < h and the boundary particles b with
-|x_i - x_b| < h, and apart from them those in the skin (h <= r < R). The density (paper Eq. 6) is computed
-in the same pass, and with it the kernel gradients at x that PCISPH's pressure acceleration (every
+|x_i - x_b| < h, and apart from them those in the skin (h <= r < R). The liquid ones come from the hash
+grid (cells R wide), the boundary ones from the static ``BoundaryCells``. The density (paper Eq. 6) is
+computed in the same pass, and with it the kernel gradients at x that PCISPH's pressure acceleration (every
 iteration) and the surface area reuse: m_j grad W_ij per list slot and, per particle, their sum and the
 boundary's sum of psi_b grad W_ib (Akinci 2012's mirrored boundary pressure needs only that sum). Every
 pass at x (heat, non-pressure forces, pressure acceleration, surface area) reads the pairs inside h.
 
 PCISPH evaluates its densities at the predicted positions x*, which move away from x within the step: by
-dt v, and in an iteration that overshoots by much more (an 8-particle droplet pulled together by cohesion
-gets a predicted jump of ~1.2 h into the mirror under it). A pair within h at x* was within h + |x*_i - x_i|
-+ |x*_j - x_j| at x, and a boundary particle within h of x*_i was within h + |x*_i - x_i| of x_i: the
-pressure pass reads the lists while that bound stays inside R (``pcisph.py``: the largest displacement of
-the last prediction is kept on the device), and otherwise searches the grids for that particle, so every
-pair inside h at x* counts, as the grid query did before the lists. Without the skin a droplet falling
-onto the mirror lost its boundary pressure in those iterations and burst (docs/performance.md).
+dt v, and in an iteration that overshoots by much more (the 8-particle droplet of sca_logo, pulled together
+by cohesion, gets a predicted jump of ~1.2 h into the mirror under it). A pair within h at x* was within
+h + |x*_i - x_i| + |x*_j - x_j| at x, and a boundary particle within h of x*_i was within h + |x*_i - x_i|
+of x_i: the pressure pass reads the lists while that bound stays inside R (``pcisph.py``: the largest
+displacement of the last prediction is kept on the device), and otherwise searches the hash grid, or reads
+x*_i's boundary cell, for that particle. Every pair inside h at x* counts, as with the grid queries before
+the lists. With lists of the pairs inside h at x alone, the droplet falling onto the mirror lost the
+mirror's density in those iterations and burst (docs/performance.md).
 
 Storage is fixed at set-up (no allocation inside a step, one CUDA graph): ``max_liquid`` and
 ``max_boundary`` slots per particle, laid out slot-major (index[k * capacity + i]) so that consecutive GPU
 threads read consecutive addresses; the pairs inside h fill a list's slots from the first, the skin's
-from the last. The maxima are ``NEIGHBOUR_HEADROOM`` times the lattice count inside R
-(``mean_neighbours``): a liquid compressed by more than that does not occur at PCISPH's ~1 %
-compression. A neighbour that does not
-fit is left out of the lists (it still counts in the density of this pass) and counted in ``overflow[0]``,
-written as the diagnostic ``neighbour_overflows``; the pressure pass's grid searches are counted in
-``overflow[1]`` (``neighbour_searches``).
+from the last. The maxima are ``NEIGHBOUR_HEADROOM`` times the mean count inside R (``mean_neighbours``):
+a liquid compressed by more than that does not occur at PCISPH's ~1 % compression. A neighbour that does
+not fit is left out of the lists (it still counts in the density of this pass) and counted in
+``overflow[0]``, written as the diagnostic ``neighbour_overflows``; the pressure pass's grid searches are
+counted in ``overflow[1]`` (``neighbour_searches``).
 """
 
 from __future__ import annotations

@@ -507,6 +507,7 @@ class LiquidSystem(System):
             "solver_state": self.solver_state,
             "pressure_dt": self.pressure_dt,
             "boundary_corrections": self.corrections,
+            "neighbour_counts": self.neighbour_overflows,
         }
         if self.rigid_count > 0 and not self.rigid_fixed_host.all():
             out["rigid_temperature"] = self.rigid_temperature
