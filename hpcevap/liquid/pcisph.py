@@ -6,9 +6,9 @@ must not pull), recompute the pressure acceleration and, in the same pass, x*. T
 iteration, both over this step's neighbour lists (neighbor_list.py), not the hash grid: the pressure
 acceleration over the pairs within h at x, the densities at x* over those and the lists' skin while the
 prediction's displacement |x* - x| fits the skin (the accelerations' pass keeps the largest, max_j
-|x*_j - x_j|, on the device), and for a particle where it does not, over the grids (every pair within h at
-x* counts either way: neighbor_list.py). The iteration count is
-a ``wp.capture_while`` loop on a device flag (a conditional node inside the step's CUDA graph, a
+|x*_j - x_j|, on the device), and for a particle where it does not, over the hash grid and the boundary
+cells (every pair within h at x* counts either way: neighbor_list.py). The iteration count is a
+``wp.capture_while`` loop on a device flag (a conditional node inside the step's CUDA graph, a
 host-tested loop on the CPU), so a step stays one graph and runs only the iterations it needs: the flag
 drops once the mean *compression* max(rho* - rho0, 0) / rho0 is below the tolerance and at least
 ``min_iterations`` ran, or at ``max_iterations``. Averaging the signed error instead lets
