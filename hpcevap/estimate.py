@@ -263,21 +263,14 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
         dev["rigids"] = RIGID_PER_PARTICLE * c.rigid_particles
     if cfg.liquid is not None:
         from hpcevap.geometry.rigids import rigid_spacing
-        from hpcevap.liquid.neighbor_list import (
-            boundary_cells_bytes,
-            grid_dims,
-            list_bytes_per_slot,
-            list_radius,
-        )
+        from hpcevap.liquid.neighbor_list import boundary_cells_bytes, grid_dims, list_bytes_per_slot
 
         lq = cfg.liquid
         h = lq.support_radius_factor * lq.particle_spacing_m
-        lists = list_bytes_per_slot(lq.particle_spacing_m, rigid_spacing(scene) if cfg.rigid else None, h)
+        s_r = rigid_spacing(scene) if cfg.rigid else None
+        lists = list_bytes_per_slot(lq.particle_spacing_m, s_r, h)
         liquid_grid = HASH_GRID_CELL_BYTES * math.prod(grid_dims(cfg.domain.size_m, h, GRID_DIM))
-        # the boundary cells cover the boundary's box grown by R: surface samples lie in the domain (sampling
-        # drops the others), the inner layers up to h behind them
-        extent = [v + 2.0 * (h + list_radius(h)) for v in cfg.domain.size_m]
-        cells = boundary_cells_bytes(extent, h, c.boundary_particles) if cfg.rigid else 8
+        cells = boundary_cells_bytes(c.rigid_particles, c.boundary_particles, s_r, h) if s_r else 8
         dev["liquid"] = (
             (lists + LIQUID_PER_SLOT) * c.liquid_capacity
             + cells

@@ -62,8 +62,9 @@ def list_radius(h: float) -> float:
 
 CELLS_PER_RADIUS = 2
 """Boundary cells per list radius (finer: fewer candidates a cell, more entries)."""
-BOUNDARY_TABLE_DIM = 64
-"""Most rows of the boundary cells' table per axis (cells hash modulo it: 1 MiB of row starts at most)."""
+BOUNDARY_TABLE_LOAD = 4
+"""Rows of the boundary cells' table per cell that holds a boundary particle (a power of two at least this
+many times those: another such cell shares a row with one in this many)."""
 
 
 def grid_dims(size_m: Sequence[float], h: float, most: int) -> tuple[int, int, int]:
@@ -119,11 +120,12 @@ class NeighbourLists:
 class BoundaryCells:
     """The rigids do not move: static cells R / 2 wide over the boundary's bounding box grown by R, and for
     each the boundary particles within R of any of its points, in a table of compressed rows (the row of
-    cell c is ``index[start[c] .. start[c + 1] - 1]``). Cells hash into the table modulo its dimensions
-    (at most ``BOUNDARY_TABLE_DIM`` per axis), as a hash grid's do: cells that share a row read each
-    other's particles too, far away and rejected on distance. A liquid particle reads its cell's row
-    instead of a 27-cell hash-grid query, whose candidates on the dam break's layered walls are ~13 for each
-    boundary particle within R (3.5 here); outside the box a particle reads none."""
+    cell c is ``index[start[c] .. start[c + 1] - 1]``). Cells hash into the table (Teschner et al. 2003's
+    spatial hash, ``BOUNDARY_TABLE_LOAD`` rows per cell that holds any), so its size follows the boundary's
+    surface, not its box: cells that share a row read each other's particles too, rejected on distance. A
+    liquid particle reads its cell's row instead of a 27-cell hash-grid query, whose candidates on the dam
+    break's layered walls are ~13 for each boundary particle within R (3.8 here); outside the box a
+    particle reads none."""
 
     start: wp.array(dtype=wp.int32)
     index: wp.array(dtype=wp.int32)
@@ -133,10 +135,30 @@ class BoundaryCells:
     by: int
     bz: int
     """cells of the box per axis"""
-    nx: int
-    ny: int
-    nz: int
-    """rows of the table per axis"""
+    mask: int
+    """rows - 1 (a power of two minus one)"""
+
+
+@wp.func
+def cell_hash(ix: int, iy: int, iz: int, mask: int) -> int:
+    """Teschner et al. 2003: (ix p1 xor iy p2 xor iz p3) mod rows, in wrapping 32-bit arithmetic."""
+    hsh = (
+        (wp.uint32(ix) * wp.uint32(73856093))
+        ^ (wp.uint32(iy) * wp.uint32(19349663))
+        ^ (wp.uint32(iz) * wp.uint32(83492791))
+    )
+    return int(hsh & wp.uint32(mask))
+
+
+def cell_hash_np(c: np.ndarray, mask: int) -> np.ndarray:
+    """NumPy twin of ``cell_hash`` for integer cell coordinates c (..., 3)."""
+    u = c.astype(np.uint32)
+    hsh = (
+        (u[..., 0] * np.uint32(73856093))
+        ^ (u[..., 1] * np.uint32(19349663))
+        ^ (u[..., 2] * np.uint32(83492791))
+    )
+    return (hsh & np.uint32(mask)).astype(np.int64)
 
 
 @wp.func
@@ -148,14 +170,17 @@ def boundary_cell(m: BoundaryCells, x: wp.vec3) -> int:
     ix, iy, iz = int(c[0]), int(c[1]), int(c[2])
     if ix >= m.bx or iy >= m.by or iz >= m.bz:
         return -1
-    return ((iz % m.nz) * m.ny + iy % m.ny) * m.nx + ix % m.nx
+    return cell_hash(ix, iy, iz, m.mask)
 
 
-def boundary_table_dims(extent_m: Sequence[float], h: float) -> tuple[tuple[int, int, int], float]:
-    """(rows of the table per axis, cell width [m]) for cells over a box of ``extent_m``."""
-    cell = list_radius(h) / CELLS_PER_RADIUS
-    dims = [min(BOUNDARY_TABLE_DIM, max(1, math.ceil(v / cell))) for v in extent_m]
-    return (dims[0], dims[1], dims[2]), cell
+def boundary_cell_width(h: float) -> float:
+    """Width of a boundary cell [m]: R / CELLS_PER_RADIUS."""
+    return list_radius(h) / CELLS_PER_RADIUS
+
+
+def table_rows(occupied: float) -> int:
+    """Rows of the table for ``occupied`` cells that hold a boundary particle: a power of two."""
+    return 1 << max(0, math.ceil(math.log2(max(BOUNDARY_TABLE_LOAD * occupied, 1.0))))
 
 
 def boundary_cell_entries(cell: float, radius: float) -> float:
@@ -165,36 +190,40 @@ def boundary_cell_entries(cell: float, radius: float) -> float:
     return (a**3 + 6.0 * a * a * r + 3.0 * math.pi * a * r * r + 4.0 / 3.0 * math.pi * r**3) / a**3
 
 
-def boundary_cells_bytes(extent_m: Sequence[float], h: float, boundary_particles: int) -> int:
-    """Device bytes of the boundary cells over a box of ``extent_m`` (hpcevap/estimate.py): a row start per
-    table row and ``boundary_cell_entries`` int32 entries per boundary particle (fewer near the faces)."""
-    dims, cell = boundary_table_dims(extent_m, h)
-    entries = boundary_cell_entries(cell, list_radius(h)) * boundary_particles
-    return int(4 * (math.prod(dims) + 1) + 4 * math.ceil(entries))
+def boundary_cells_bytes(
+    rigid_particles: int, boundary_particles: int, rigid_spacing: float, h: float
+) -> int:
+    """Device bytes of the boundary cells (hpcevap/estimate.py): ``boundary_cell_entries`` int32 entries per
+    boundary particle and a row start per table row. The cells that hold any lie within R of the rigids'
+    surfaces (rigid_particles s_r^2 of area) or of the inner layers behind them (depth (layers - 1) s_r)."""
+    cell, radius = boundary_cell_width(h), list_radius(h)
+    entries = boundary_cell_entries(cell, radius) * boundary_particles
+    depth = (boundary_particles / max(rigid_particles, 1) - 1.0) * rigid_spacing
+    occupied = rigid_particles * rigid_spacing**2 * (2.0 * radius + depth + cell) / cell**3
+    return int(4 * (table_rows(occupied) + 1) + 4 * math.ceil(entries))
 
 
 def make_boundary_cells(boundary_x: np.ndarray | None, h: float, device: wp.context.Device) -> BoundaryCells:
     """The boundary cells of the particles ``boundary_x`` [m] (float32 positions, as on the device); none:
-    one empty cell. Built on the host at set-up."""
+    an empty table. Built on the host at set-up."""
     m = BoundaryCells()
     radius = list_radius(h)
+    cell = boundary_cell_width(h)
     if boundary_x is None or len(boundary_x) == 0:
         m.start = wp.zeros(2, dtype=wp.int32, device=device)
         m.index = wp.zeros(1, dtype=wp.int32, device=device)
-        m.lo, m.inv_cell = wp.vec3(0.0), 1.0 / radius
-        m.bx = m.by = m.bz = m.nx = m.ny = m.nz = 1
+        m.lo, m.inv_cell = wp.vec3(0.0), 1.0 / cell
+        m.bx = m.by = m.bz = 1
+        m.mask = 0
         return m
     xb = np.asarray(boundary_x, np.float32).astype(np.float64)
     lo = xb.min(0) - radius
-    extent = xb.max(0) + radius - lo
-    dims, cell = boundary_table_dims(extent, h)
-    box = np.maximum(np.ceil(extent / cell).astype(np.int64), 1)
-    table = np.array(dims)
+    box = np.maximum(np.ceil((xb.max(0) + radius - lo) / cell).astype(np.int64), 1)
     # a float32 distance may round below the float64 one: a margin keeps each row a superset
     reach = radius * (1.0 + 1e-5) + 1e-9
     span = int(math.ceil(2.0 * reach / cell)) + 2
     off = np.stack(np.meshgrid(*[np.arange(span)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    rows, parts = [], []
+    cells, parts = [], []
     for k0 in range(0, len(xb), 8192):
         p = xb[k0 : k0 + 8192]
         first = np.floor((p - reach - lo) / cell).astype(np.int64)
@@ -203,19 +232,21 @@ def make_boundary_cells(boundary_x: np.ndarray | None, h: float, device: wp.cont
         gap = np.maximum(np.maximum(c_lo - p[:, None], p[:, None] - (c_lo + cell)), 0.0)
         keep = (np.einsum("nkd,nkd->nk", gap, gap) < reach * reach) & np.all((c >= 0) & (c < box), axis=2)
         n_idx, k_idx = np.nonzero(keep)
-        t = c[n_idx, k_idx] % table
-        rows.append((t[:, 2] * dims[1] + t[:, 1]) * dims[0] + t[:, 0])
+        cells.append(c[n_idx, k_idx])
         parts.append(n_idx + k0)
+    c, b = np.concatenate(cells), np.concatenate(parts)
+    occupied = len(np.unique((c[:, 2] * box[1] + c[:, 1]) * box[0] + c[:, 0]))
+    rows = table_rows(occupied)
     # a particle near two cells that share a row is listed there once
-    pairs = np.unique(np.stack([np.concatenate(rows), np.concatenate(parts)], 1), axis=0)
-    start = np.zeros(math.prod(dims) + 1, np.int64)
-    np.cumsum(np.bincount(pairs[:, 0], minlength=math.prod(dims)), out=start[1:])
+    pairs = np.unique(np.stack([cell_hash_np(c, rows - 1), b], 1), axis=0)
+    start = np.zeros(rows + 1, np.int64)
+    np.cumsum(np.bincount(pairs[:, 0], minlength=rows), out=start[1:])
     m.start = wp.array(start.astype(np.int32), dtype=wp.int32, device=device)
     m.index = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=device)
     m.lo = wp.vec3(*lo)
     m.inv_cell = 1.0 / cell
     m.bx, m.by, m.bz = (int(v) for v in box)
-    m.nx, m.ny, m.nz = dims
+    m.mask = rows - 1
     return m
 
 

@@ -116,12 +116,13 @@ def test_lists_and_density_match_brute_force(device: str) -> None:
 
 @pytest.mark.parametrize("device", DEVICES)
 def test_boundary_rows_that_share_a_table_row(device: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    # a table of 3 rows per axis over the plate's 12 x 12 x 5 cells: cells 3 apart share a row, and the
-    # lists must still hold exactly the plate particles within h and R of each liquid particle
+    # a table of 1/64 row per occupied cell (16 rows for the 576 cells over the plate): ~36 share each row,
+    # and the lists must still hold exactly the plate particles within h and R of each liquid particle
     import hpcevap.liquid.neighbor_list as neighbor_list
 
-    monkeypatch.setattr(neighbor_list, "BOUNDARY_TABLE_DIM", 3)
-    x, xb, _, _, active, h, nl, overflow, _, _ = _setup(device)
+    monkeypatch.setattr(neighbor_list, "BOUNDARY_TABLE_LOAD", 1 / 64)
+    x, xb, _, _, active, h, nl, overflow, _, (_, args, _) = _setup(device)
+    assert args[7].mask + 1 <= 16  # the cells' table: a power of two
     cap, radius = nl.capacity, list_radius(h)
     bcount, bskin, bindex = (
         nl.boundary_count.numpy(),
