@@ -203,6 +203,12 @@ def boundary_cells_bytes(
     return int(4 * (table_rows(occupied) + 1) + 4 * math.ceil(entries))
 
 
+def _sorted_unique(a: np.ndarray) -> np.ndarray:
+    """np.unique of a 1-D integer array by sorting (NumPy 2's hash-based np.unique took 4 s for 9 M)."""
+    a = np.sort(a)
+    return a[np.concatenate([[True], a[1:] != a[:-1]])] if len(a) else a
+
+
 def make_boundary_cells(boundary_x: np.ndarray | None, h: float, device: wp.context.Device) -> BoundaryCells:
     """The boundary cells of the particles ``boundary_x`` [m] (float32 positions, as on the device); none:
     an empty table. Built on the host at set-up."""
@@ -222,27 +228,28 @@ def make_boundary_cells(boundary_x: np.ndarray | None, h: float, device: wp.cont
     # a float32 distance may round below the float64 one: a margin keeps each row a superset
     reach = radius * (1.0 + 1e-5) + 1e-9
     span = int(math.ceil(2.0 * reach / cell)) + 2
-    off = np.stack(np.meshgrid(*[np.arange(span)] * 3, indexing="ij"), -1).reshape(-1, 3)
     cells, parts = [], []
     for k0 in range(0, len(xb), 8192):
         p = xb[k0 : k0 + 8192]
-        first = np.floor((p - reach - lo) / cell).astype(np.int64)
-        c = first[:, None, :] + off[None]  # (n, span^3, 3)
-        c_lo = lo + c * cell
-        gap = np.maximum(np.maximum(c_lo - p[:, None], p[:, None] - (c_lo + cell)), 0.0)
-        keep = (np.einsum("nkd,nkd->nk", gap, gap) < reach * reach) & np.all((c >= 0) & (c < box), axis=2)
-        n_idx, k_idx = np.nonzero(keep)
-        cells.append(c[n_idx, k_idx])
+        # per axis: the span cells from the one at x - reach on, their gap to p (0 inside), in the box or not
+        c = np.floor((p - reach - lo) / cell).astype(np.int64)[:, :, None] + np.arange(span)  # (n, 3, span)
+        c_lo = lo[None, :, None] + c * cell
+        gap = np.maximum(np.maximum(c_lo - p[:, :, None], p[:, :, None] - (c_lo + cell)), 0.0)
+        gap2 = np.where((c >= 0) & (c < box[None, :, None]), gap * gap, np.inf)
+        d2 = gap2[:, 0, :, None, None] + gap2[:, 1, None, :, None] + gap2[:, 2, None, None, :]
+        n_idx, i, j, k = np.nonzero(d2 < reach * reach)
+        cells.append(np.stack([c[n_idx, 0, i], c[n_idx, 1, j], c[n_idx, 2, k]], 1))
         parts.append(n_idx + k0)
     c, b = np.concatenate(cells), np.concatenate(parts)
-    occupied = len(np.unique((c[:, 2] * box[1] + c[:, 1]) * box[0] + c[:, 0]))
+    occupied = len(_sorted_unique((c[:, 2] * box[1] + c[:, 1]) * box[0] + c[:, 0]))
     rows = table_rows(occupied)
-    # a particle near two cells that share a row is listed there once
-    pairs = np.unique(np.stack([cell_hash_np(c, rows - 1), b], 1), axis=0)
+    # sorted by row, then particle; a particle near two cells that share a row is listed there once
+    key = _sorted_unique(cell_hash_np(c, rows - 1) * len(xb) + b)
+    row, b = np.divmod(key, len(xb))
     start = np.zeros(rows + 1, np.int64)
-    np.cumsum(np.bincount(pairs[:, 0], minlength=rows), out=start[1:])
+    np.cumsum(np.bincount(row, minlength=rows), out=start[1:])
     m.start = wp.array(start.astype(np.int32), dtype=wp.int32, device=device)
-    m.index = wp.array(pairs[:, 1].astype(np.int32), dtype=wp.int32, device=device)
+    m.index = wp.array(b.astype(np.int32), dtype=wp.int32, device=device)
     m.lo = wp.vec3(*lo)
     m.inv_cell = 1.0 / cell
     m.bx, m.by, m.bz = (int(v) for v in box)
