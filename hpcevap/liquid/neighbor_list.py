@@ -357,21 +357,21 @@ def build_density_kernel(
         xij = xi - particle_x[j]
         r2 = wp.dot(xij, xij)
         # most candidates of the 27 cells lie beyond R: rejected on r^2, before the square root
-        if r2 < radius2 and particle_active[j] != 0:
-            r = wp.sqrt(r2)
-            if r < h:
-                m_j = float(particle_mass[j])
-                rho += m_j * cubic_w(r, h)
-                if c + cs < nl.max_liquid:
-                    grad = m_j * cubic_grad(xij, r, h)
-                    nl.liquid_index[c * nl.capacity + i] = j
-                    nl.liquid_grad[c * nl.capacity + i] = grad
-                    gsum += grad
-                    c += 1
-                else:
-                    lost += 1
-            else:
-                if c + cs < nl.max_liquid:
+        if r2 < radius2:
+            if particle_active[j] != 0:
+                r = wp.sqrt(r2)
+                if r < h:
+                    m_j = float(particle_mass[j])
+                    rho += m_j * cubic_w(r, h)
+                    if c + cs < nl.max_liquid:
+                        grad = m_j * cubic_grad(xij, r, h)
+                        nl.liquid_index[c * nl.capacity + i] = j
+                        nl.liquid_grad[c * nl.capacity + i] = grad
+                        gsum += grad
+                        c += 1
+                    else:
+                        lost += 1
+                elif c + cs < nl.max_liquid:
                     nl.liquid_index[(nl.max_liquid - 1 - cs) * nl.capacity + i] = j
                     cs += 1
                 else:
