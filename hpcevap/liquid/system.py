@@ -45,8 +45,8 @@ SAFEGUARD_CLEARANCE = 0.05
 """The safeguard puts a particle this many spacings outside the rigid it was found in."""
 
 GRID_DIM = 128
-"""Most hash grid cells per axis (h wide; positions hash modulo this, so the grid need not cover the domain;
-``neighbor_list.grid_dims`` gives a small domain fewer)."""
+"""Most hash grid cells per axis (positions hash modulo this, so the grid need not cover the domain;
+``neighbor_list.grid_dims`` gives a small domain fewer). The liquid's cells are R wide, the rigids' h."""
 
 
 class LiquidSystem(System):
@@ -97,7 +97,7 @@ class LiquidSystem(System):
         self.spacing = s
         self.support_radius = h
         self.list_radius = list_radius(h)
-        """R: the neighbour lists' radius and the liquid and boundary grids' cell width [m]"""
+        """R: the neighbour lists' radius and the liquid hash grid's cell width [m]"""
         self.liquid_density = cfg.rest_density_kg_m3
         self.liquid_heat_capacity = cfg.heat_capacity_J_kg_K
         self.liquid_conductivity = cfg.conductivity_W_m_K
