@@ -262,9 +262,19 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
     if cfg.rigid:
         dev["rigids"] = RIGID_PER_PARTICLE * c.rigid_particles
     if cfg.liquid is not None:
+        from hpcevap.geometry.rigids import rigid_spacing
+        from hpcevap.liquid.neighbor_list import boundary_cells_bytes, grid_dims, list_bytes_per_slot
+
+        lq = cfg.liquid
+        h = lq.support_radius_factor * lq.particle_spacing_m
+        s_r = rigid_spacing(scene) if cfg.rigid else None
+        lists = list_bytes_per_slot(lq.particle_spacing_m, s_r, h)
+        liquid_grid = HASH_GRID_CELL_BYTES * math.prod(grid_dims(cfg.domain.size_m, h, GRID_DIM))
+        cells = boundary_cells_bytes(c.rigid_particles, c.boundary_particles, s_r, h) if s_r else 8
         dev["liquid"] = (
-            LIQUID_HASH_GRIDS * hash_grid
-            + LIQUID_PER_SLOT * c.liquid_capacity
+            (lists + LIQUID_PER_SLOT) * c.liquid_capacity
+            + cells
+            + LIQUID_HASH_GRIDS * liquid_grid
             + LIQUID_PER_BOUNDARY * c.boundary_particles
             + LIQUID_PER_RIGID * c.rigid_particles
             + SYSTEM_OVERHEAD

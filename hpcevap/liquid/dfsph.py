@@ -350,7 +350,7 @@ class Dfsph:
         """p^v dt of the last step [Pa s], state (the divergence pass's warm start)"""
         self.div_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=dev)
         """the divergence pass's iterations, solver_state's layout"""
-        self.div_error = wp.zeros(5, dtype=float, device=dev)
+        self.div_error = wp.zeros(pcisph.SOLVER_ERROR_SIZE, dtype=float, device=dev)
         self.full_count = FULL_NEIGHBOURHOOD * lattice_neighbours(liq.spacing, liq.support_radius)
         self.cell_volume = liq.spacing**3
 
@@ -494,4 +494,3 @@ class Dfsph:
             L.launch("liquid.pressure", pcisph.pcisph_check_kernel, 1, check_args)
 
         wp.capture_while(liq.solver_not_done, iteration)
-        L.launch("liquid.pressure", pcisph.pcisph_tally_kernel, 1, [state])
