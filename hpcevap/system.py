@@ -26,6 +26,10 @@ class System(ABC):
     """For systems beyond air/liquid/surface: which budget variable ``water_mass`` adds to."""
     variables: ClassVar[dict[str, dict[str, str]]] = {}
     """CF metadata (units, long_name, optional standard_name) of extra keys ``diagnostics`` returns."""
+    graph_capturable: ClassVar[bool] = True
+    """``step`` is kernel launches only, so ``SolverCoupled`` captures it into a graph (CUDA graph or Warp's
+    CPU replay) and replays it; a step that runs Python between launches (reads arrays, branches on their
+    values) must set this False, and the whole step then runs launch by launch."""
 
     def __init__(self, launcher: KernelLauncher) -> None:
         self.launcher = launcher

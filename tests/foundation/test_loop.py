@@ -118,6 +118,7 @@ def test_nan_aborts_naming_quantity_step_and_time(tmp_path: Path) -> None:
             v[3] = math.nan
             toy.cell_vapor.assign(wp.array(v, dtype=wp.float64, device="cpu"))
 
+    toy.graph_capturable = False  # a Python step: not a graph
     toy.step = poisoned
     with pytest.raises(SimulationDiverged, match=r"vapor_mass|toy_peak") as info:
         sim.run()
@@ -138,6 +139,7 @@ def test_sigterm_writes_checkpoint_and_stops(tmp_path: Path) -> None:
         if calls["n"] == 12:
             os.kill(os.getpid(), signal.SIGTERM)
 
+    toy.graph_capturable = False  # a Python step: not a graph
     toy.step = step
     result = Simulation(model, tmp_path / "term", stop_step=40).run()
     assert result.status == "interrupted" and result.step == 12
@@ -157,6 +159,7 @@ def test_wall_time_limit_checkpoints_and_resumes(tmp_path: Path) -> None:
         original(dt)
         time.sleep(0.01)
 
+    toy.graph_capturable = False  # a Python step: not a graph
     toy.step = slow
     result = Simulation(model, tmp_path / "wall").run()
     assert result.status == "interrupted" and "wall-time" in result.reason
