@@ -37,6 +37,11 @@ changes). A full warm start with the compression-only sweep can only raise the p
 surface and take no divergence pressure (SPlisHSPlasH: fewer than 20 neighbours): their velocity divergence
 is the surface moving.
 
+Every neighbour sum reads the step's neighbour lists (``neighbor_list.py``): m_j grad W_ij per pair and the
+sums G_i and B_i, stored at x by the density pass. DFSPH does not move the particles within a pass (only
+v* changes), so those gradients are exact for both passes and no pass searches the grid or re-evaluates a
+kernel gradient (glass at 4 mm on one CPU thread: 58 -> 9 ms of liquid per step against the grid queries).
+
 Convergence (means over the active particles, after the minimum iterations, on the device): density pass
 mean max(rho* - rho0, 0) / rho0 < ``pressure_tolerance`` (PCISPH's measure, at least
 ``pressure_min_iterations``); divergence pass mean max(D rho / Dt, 0) dt / rho0 < ``divergence_tolerance``
@@ -54,7 +59,8 @@ import numpy as np
 import warp as wp
 
 from hpcevap.liquid import pcisph
-from hpcevap.liquid.kernels import SphParams, cubic_grad
+from hpcevap.liquid.kernels import SphParams
+from hpcevap.liquid.neighbor_list import NeighbourLists
 
 if TYPE_CHECKING:
     from hpcevap.liquid.system import LiquidSystem
@@ -79,50 +85,23 @@ def lattice_neighbours(spacing: float, h: float) -> int:
 
 
 @wp.func
-def density_rate(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
-    particle_v: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
-    particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
-    params: SphParams,
-    i: int,
-) -> float:
-    """D rho_i / Dt = sum_j m_j (v_i - v_j) . grad W_ij + sum_b psi_b v_i . grad W_ib."""
-    xi = particle_x[i]
+def density_rate(nl: NeighbourLists, particle_v: wp.array(dtype=wp.vec3), i: int) -> float:
+    """D rho_i / Dt = sum_j m_j (v_i - v_j) . grad W_ij + v_i . sum_b psi_b grad W_ib (the boundary is
+    static), from the gradients of the step's neighbour lists (the positions do not move in a pass)."""
     vi = particle_v[i]
-    rate = wp.float32(0.0)
-    q = wp.hash_grid_query(grid, xi, params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
-            if r < params.h:
-                rate += float(particle_mass[j]) * wp.dot(vi - particle_v[j], cubic_grad(xij, r, params.h))
-    if params.has_rigid != 0:
-        qb = wp.hash_grid_query(rigid_grid, xi, params.h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(qb, b):
-            xib = xi - rigid_x[b]
-            r = wp.length(xib)
-            if r < params.h:
-                rate += rigid_psi[b] * wp.dot(vi, cubic_grad(xib, r, params.h))
+    rate = wp.dot(vi, nl.boundary_grad_sum[i])
+    for k in range(nl.liquid_count[i]):
+        s = k * nl.capacity + i
+        rate += wp.dot(vi - particle_v[nl.liquid_index[s]], nl.liquid_grad[s])
     return rate
 
 
 @wp.kernel
 def dfsph_factor_kernel(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
+    nl: NeighbourLists,
     particle_v: wp.array(dtype=wp.vec3),
     particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
     rigid_psi: wp.array(dtype=float),
     params: SphParams,
     full_count: float,
@@ -131,38 +110,27 @@ def dfsph_factor_kernel(
     full: wp.array(dtype=wp.int32),
     v_pred: wp.array(dtype=wp.vec3),
 ):
-    """factor_i = rho0^2 / D_i (module docstring), the free-surface flag, and v* = v."""
+    """factor_i = rho0^2 / D_i (module docstring), the free-surface flag, and v* = v. The lists hold
+    g_j = m_j grad W_ij, so m_j |grad W_ij|^2 = |g_j|^2 / m_j."""
     i = wp.tid()
     v_pred[i] = particle_v[i]
     factor[i] = 0.0
     full[i] = 0
     if particle_active[i] == 0:
         return
-    xi = particle_x[i]
-    grad_sum = wp.vec3(0.0)
     grad_sq = wp.float32(0.0)
     count = wp.float32(0.0)
-    q = wp.hash_grid_query(grid, xi, params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
-            if r < params.h:
-                mj = float(particle_mass[j])
-                gw = cubic_grad(xij, r, params.h)
-                grad_sum += mj * gw
-                grad_sq += mj * wp.dot(gw, gw)
-                count += mj / params.base_mass
-    if params.has_rigid != 0:
-        qb = wp.hash_grid_query(rigid_grid, xi, params.h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(qb, b):
-            xib = xi - rigid_x[b]
-            r = wp.length(xib)
-            if r < params.h:
-                grad_sum += rigid_psi[b] * cubic_grad(xib, r, params.h)
-                count += rigid_psi[b] / (params.rest_density * cell_volume)
+    for k in range(nl.liquid_count[i]):
+        s = k * nl.capacity + i
+        j = nl.liquid_index[s]
+        if j != i:
+            mj = float(particle_mass[j])
+            g = nl.liquid_grad[s]
+            grad_sq += wp.dot(g, g) / mj
+            count += mj / params.base_mass
+    for k in range(nl.boundary_count[i]):
+        count += rigid_psi[nl.boundary_index[k * nl.capacity + i]] / (params.rest_density * cell_volume)
+    grad_sum = nl.grad_sum[i] + nl.boundary_grad_sum[i]
     d = wp.dot(grad_sum, grad_sum) + float(particle_mass[i]) * grad_sq
     if d > 0.0:
         factor[i] = params.rest_density * params.rest_density / d
@@ -224,15 +192,10 @@ def dfsph_warm_kernel(
 
 @wp.kernel
 def dfsph_error_kernel(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
+    nl: NeighbourLists,
     v_pred: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
     particle_active: wp.array(dtype=wp.int32),
     particle_density: wp.array(dtype=float),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
     params: SphParams,
     factor: wp.array(dtype=float),
     full: wp.array(dtype=wp.int32),
@@ -250,9 +213,7 @@ def dfsph_error_kernel(
     dp[i] = 0.0
     if particle_active[i] == 0:
         return
-    rate = density_rate(
-        grid, particle_x, v_pred, particle_mass, particle_active, rigid_grid, rigid_x, rigid_psi, params, i
-    )
+    rate = density_rate(nl, v_pred, i)
     residual = wp.float32(0.0)
     measure = wp.float32(0.0)
     if mode == DENSITY:
@@ -272,43 +233,24 @@ def dfsph_error_kernel(
 
 @wp.kernel
 def dfsph_velocity_kernel(
-    grid: wp.uint64,
-    particle_x: wp.array(dtype=wp.vec3),
-    particle_mass: wp.array(dtype=wp.float64),
+    nl: NeighbourLists,
     particle_active: wp.array(dtype=wp.int32),
-    rigid_grid: wp.uint64,
-    rigid_x: wp.array(dtype=wp.vec3),
-    rigid_psi: wp.array(dtype=float),
     params: SphParams,
     dp: wp.array(dtype=float),
     dt: float,
     state: wp.array(dtype=wp.int32),
     v_pred: wp.array(dtype=wp.vec3),
 ):
-    """v*_i += dt a_i(dp), the pressure acceleration of the increments (module docstring)."""
+    """v*_i += dt a_i(dp), the pressure acceleration of the increments (module docstring):
+    a_i = -dp_i / rho0^2 (G_i + B_i) - sum_j dp_j / rho0^2 m_j grad W_ij."""
     i = wp.tid()
     if state[pcisph.CONVERGED] != 0 or particle_active[i] == 0:
         return
-    xi = particle_x[i]
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
-    dpi = dp[i] * inv_rho2
-    a = wp.vec3(0.0)
-    q = wp.hash_grid_query(grid, xi, params.h)
-    j = wp.int32(0)
-    while wp.hash_grid_query_next(q, j):
-        if j != i and particle_active[j] != 0:
-            xij = xi - particle_x[j]
-            r = wp.length(xij)
-            if r < params.h:
-                a -= float(particle_mass[j]) * (dpi + dp[j] * inv_rho2) * cubic_grad(xij, r, params.h)
-    if params.has_rigid != 0 and dpi != 0.0:
-        qb = wp.hash_grid_query(rigid_grid, xi, params.h)
-        b = wp.int32(0)
-        while wp.hash_grid_query_next(qb, b):
-            xib = xi - rigid_x[b]
-            r = wp.length(xib)
-            if r < params.h:
-                a -= rigid_psi[b] * dpi * cubic_grad(xib, r, params.h)
+    a = -(dp[i] * inv_rho2) * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
+    for k in range(nl.liquid_count[i]):
+        s = k * nl.capacity + i
+        a -= (dp[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
     v_pred[i] = v_pred[i] + dt * a
 
 
@@ -370,13 +312,10 @@ class Dfsph:
             dfsph_factor_kernel,
             n,
             [
-                liq.grid.id,
-                liq.particle_x,
+                liq.neighbours,
                 liq.particle_v,
                 liq.particle_mass,
                 liq.particle_active,
-                liq.boundary_grid.id,
-                liq.boundary_x,
                 liq.boundary_psi,
                 liq.params,
                 self.full_count,
@@ -447,28 +386,13 @@ class Dfsph:
             n,
             [liq.particle_active, self.full, stored, scale, mode, pressure, self.dp],
         )
-        geometry = [
-            liq.grid.id,
-            liq.particle_x,
-            liq.particle_mass,
-            liq.particle_active,
-            liq.boundary_grid.id,
-            liq.boundary_x,
-            liq.boundary_psi,
-            liq.params,
-        ]
-        velocity_args = [*geometry, self.dp, dt, state, self.v_pred]
+        velocity_args = [liq.neighbours, liq.particle_active, liq.params, self.dp, dt, state, self.v_pred]
         L.launch("liquid.pressure", dfsph_velocity_kernel, n, velocity_args)  # the warm start
         error_args = [
-            liq.grid.id,
-            liq.particle_x,
+            liq.neighbours,
             self.v_pred,
-            liq.particle_mass,
             liq.particle_active,
             liq.particle_density,
-            liq.boundary_grid.id,
-            liq.boundary_x,
-            liq.boundary_psi,
             liq.params,
             self.factor,
             self.full,

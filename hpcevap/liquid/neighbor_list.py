@@ -8,9 +8,10 @@ liquid neighbours j (active, i itself included) with |x_i - x_j| < h and the bou
 |x_i - x_b| < h, and apart from them those in the skin (h <= r < R). The liquid ones come from the hash
 grid (cells R wide), the boundary ones from the static ``BoundaryCells``. The density (paper Eq. 6) is
 computed in the same pass, and with it the kernel gradients at x that PCISPH's pressure acceleration (every
-iteration) and the surface area reuse: m_j grad W_ij per list slot and, per particle, their sum and the
-boundary's sum of psi_b grad W_ib (Akinci 2012's mirrored boundary pressure needs only that sum). Every
-pass at x (heat, non-pressure forces, pressure acceleration, surface area) reads the pairs inside h.
+iteration), both DFSPH passes and the surface area reuse: m_j grad W_ij per list slot and, per particle,
+their sum and the boundary's sum of psi_b grad W_ib (Akinci 2012's boundary pressure needs only that sum).
+Every pass at x (heat, non-pressure forces, pressure acceleration, DFSPH, surface area) reads the pairs
+inside h.
 
 PCISPH evaluates its densities at the predicted positions x*, which move away from x within the step: by
 dt v, and in an iteration that overshoots by much more (the 8-particle droplet of sca_logo, pulled together
