@@ -19,7 +19,8 @@ GRAVITY = 9.80665
 """Standard gravity [m s-2]."""
 
 LATENT_HEAT_VAPORIZATION = 2.454e6
-"""Latent heat of vaporisation of water at 20 degC [J kg-1] (Rogers & Yau 1996, Table 2.1)."""
+"""Latent heat of vaporisation of water at 20 degC [J kg-1] (Rogers & Yau 1996, Table 2.1): only in the
+conversion of Carrier's Eq. 12 coefficients (thermo.SMITH_A_DEFAULT); phase changes pay L(T)."""
 
 WATER_DENSITY = 998.2
 """Liquid water at 20 degC [kg m-3]."""

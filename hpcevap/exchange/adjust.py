@@ -54,7 +54,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.sampling import AirGridView
-from hpcevap.exchange.evaporation import T_FLOOR_K
+from hpcevap.exchange.evaporation import T_FLOOR_K, phase_change_latent_heat
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
 from hpcevap.liquid.initial import lattice_sum
 from hpcevap.liquid.kernels import cubic_w_np
@@ -315,12 +315,13 @@ def apply_donations(
 
 @wp.func
 def removal_need(
-    m: wp.float64, temperature: wp.float32, heat_capacity: wp.float64, latent_heat: wp.float64
+    m: wp.float64, temperature: wp.float32, heat_capacity: wp.float64, latent_on: int
 ) -> wp.float64:
     """Latent heat [J] the air must supply to turn a particle of mass m into vapour: L m less the particle's
     own heat above the triple point (the same floor as the evaporation cap)."""
-    head = wp.max(wp.float64(temperature) - wp.float64(T_FLOOR_K), wp.float64(0.0))
-    return wp.max(latent_heat * m - m * heat_capacity * head, wp.float64(0.0))
+    t = wp.float64(temperature)
+    head = wp.max(t - wp.float64(T_FLOOR_K), wp.float64(0.0))
+    return wp.max(phase_change_latent_heat(latent_on, t) * m - m * heat_capacity * head, wp.float64(0.0))
 
 
 @wp.func
@@ -349,7 +350,7 @@ def removal_heat_demand(
     pair_weight: wp.array(dtype=wp.float64),
     removal_mass: wp.float64,
     heat_capacity: wp.float64,
-    latent_heat: wp.float64,
+    latent_on: int,
     air: AirGridView,
     particle_mass: wp.array(dtype=wp.float64),
     particle_temperature: wp.array(dtype=wp.float32),
@@ -360,7 +361,7 @@ def removal_heat_demand(
     i = wp.tid()
     if removal_candidate(i, particle_mass, particle_active, pair_weight, removal_mass) == 0:
         return
-    need = removal_need(particle_mass[i], particle_temperature[i], heat_capacity, latent_heat)
+    need = removal_need(particle_mass[i], particle_temperature[i], heat_capacity, latent_on)
     if need <= wp.float64(0.0):
         return
     for n in range(PAIRS):
@@ -376,7 +377,7 @@ def remove_light_particles(
     pair_weight: wp.array(dtype=wp.float64),
     removal_mass: wp.float64,
     heat_capacity: wp.float64,
-    latent_heat: wp.float64,
+    latent_on: int,
     max_cell_heat: wp.float64,
     air: AirGridView,
     cell_demand: wp.array3d(dtype=wp.float64),
@@ -396,7 +397,7 @@ def remove_light_particles(
     if removal_candidate(i, particle_mass, particle_active, pair_weight, removal_mass) == 0:
         return
     m = particle_mass[i]
-    need = removal_need(m, particle_temperature[i], heat_capacity, latent_heat)
+    need = removal_need(m, particle_temperature[i], heat_capacity, latent_on)
     last = -1
     for n in range(PAIRS):
         c = pair_cell[i * PAIRS + n]

@@ -144,7 +144,7 @@ class Boiling:
                 x.particle_pair_cell,
                 self.pair_mass,
                 wp.float64(self.heat_capacity),
-                wp.float64(0.0),  # no latent cooling there: boil_estimate has set T_i = T_b
+                0,  # no latent cooling there: boil_estimate has set T_i = T_b
                 a,
                 q.particle_mass,
                 q.particle_temperature,

@@ -10,7 +10,8 @@ its cells by alpha_ic, then balanced as in Algorithm 2 (§6.3: "a similar correc
 min(m_i / sum_c m_c<-i, 1) keeps the particle's mass, hence its weight w_i = m_i / base_mass, non-negative.
 Cells only gain, so they need no factor. The particle loses exactly what the cells receive (``pair_mass``).
 
-With latent heat on, the particle also pays L per kg evaporated (T_i -= L dm / ((m_i - dm) C)). A second
+With latent heat on, the particle also pays L(T_i) per kg evaporated (T_i -= L dm / ((m_i - dm) C)), L at its
+temperature before the step (``phase_change_latent_heat``). A second
 factor caps dm so that this cooling cannot take the particle below the triple point, 273.16 K (there is no
 ice model): dm <= m C (T - T_floor) / (L + C (T - T_floor)). Evaporative cooling is otherwise unbounded for
 large dt, and Eq. 11 is meaningless for a liquid at absurd temperatures.
@@ -33,10 +34,25 @@ from hpcevap.air.sampling import AirGridView, sample_air_velocity
 from hpcevap.constants import R_WATER_VAPOR, TRIPLE_POINT_K
 from hpcevap.exchange.cells import air_weight, interp_vapor_pressure
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
-from hpcevap.thermo import EvaporationLaw, wp_saturation_vapor_pressure, wp_smith_rate
+from hpcevap.thermo import (
+    EvaporationLaw,
+    wp_latent_heat_vaporization,
+    wp_saturation_vapor_pressure,
+    wp_smith_rate,
+)
 
 T_FLOOR_K = TRIPLE_POINT_K
 """Evaporative cooling stops at the triple point of water [K] (no freezing is modelled)."""
+
+
+@wp.func
+def phase_change_latent_heat(latent_on: int, temperature_K: wp.float64) -> wp.float64:
+    """L(T) [J kg-1] at the temperature of the liquid where the phase change happens (the particle, the
+    texel), from ``thermo.latent_heat_vaporization``; 0 with the config's ``latent_heat`` off. L falls by 8 %
+    from 20 to 100 degC (2.454e6 -> 2.257e6), so a constant L would over-cool the liquid on a hot plate."""
+    if latent_on == 0:
+        return wp.float64(0.0)
+    return wp_latent_heat_vaporization(temperature_K)
 
 
 @wp.kernel
@@ -127,7 +143,7 @@ def particle_evaporation_estimate(
     cell_phi: wp.array3d(dtype=wp.float64),
     use_damping: int,
     heat_capacity: wp.float64,
-    latent_heat: wp.float64,
+    latent_on: int,
     dt: float,
     pair_mass: wp.array(dtype=wp.float64),
 ):
@@ -156,9 +172,11 @@ def particle_evaporation_estimate(
         total += e
     if total > wp.float64(0.0):
         w = wp.min(m / total, wp.float64(1.0))  # Algorithm 2 line 8 for a particle: keep m_i >= 0
-        if latent_heat > wp.float64(0.0):
-            head = wp.max(wp.float64(particle_temperature[i]) - wp.float64(T_FLOOR_K), wp.float64(0.0))
-            cap = m * heat_capacity * head / (latent_heat + heat_capacity * head)
+        t_i = wp.float64(particle_temperature[i])
+        latent = phase_change_latent_heat(latent_on, t_i)
+        if latent > wp.float64(0.0):
+            head = wp.max(t_i - wp.float64(T_FLOOR_K), wp.float64(0.0))
+            cap = m * heat_capacity * head / (latent + heat_capacity * head)
             w = wp.min(w, cap / total)
         for n in range(PAIRS):
             pair_mass[i * PAIRS + n] = pair_mass[i * PAIRS + n] * w
@@ -169,7 +187,7 @@ def particle_evaporation_apply(
     pair_cell: wp.array(dtype=wp.int32),
     pair_mass: wp.array(dtype=wp.float64),
     heat_capacity: wp.float64,
-    latent_heat: wp.float64,
+    latent_on: int,
     air: AirGridView,
     particle_mass: wp.array(dtype=wp.float64),
     particle_temperature: wp.array(dtype=wp.float32),
@@ -199,7 +217,9 @@ def particle_evaporation_apply(
             particle_v[i] = wp.vec3(0.0)
             particle_area[i] = 0.0
             particle_active[i] = 0
-        if latent_heat > wp.float64(0.0) and remaining > wp.float64(0.0):
-            # The remaining liquid supplies the latent heat of what left (energy: -L dm).
-            t = wp.float64(particle_temperature[i]) - latent_heat * lost / (remaining * heat_capacity)
+        t_i = wp.float64(particle_temperature[i])
+        latent = phase_change_latent_heat(latent_on, t_i)
+        if latent > wp.float64(0.0) and remaining > wp.float64(0.0):
+            # The remaining liquid supplies the latent heat of what left (energy: -L(T_i) dm).
+            t = t_i - latent * lost / (remaining * heat_capacity)
             particle_temperature[i] = wp.float32(t)

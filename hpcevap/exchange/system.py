@@ -27,7 +27,6 @@ import xarray as xr
 from hpcevap import thermo
 from hpcevap.air.sampling import air_grid_view
 from hpcevap.config import LoadedScene
-from hpcevap.constants import LATENT_HEAT_VAPORIZATION
 from hpcevap.exchange import boiling, steps
 from hpcevap.exchange.adjust import DONATION_COLUMNS, REMOVAL_MAX_COOLING_K, receiver_max_weight
 from hpcevap.exchange.neighbors import PAIRS, static_stencil
@@ -76,7 +75,7 @@ class ExchangeSystem(System):
             th.saturation_formula, th.evaporation_a_kg_m2_s_Pa, th.evaporation_b_kg_m3_Pa
         )
         self.air_view = air_grid_view(air)  # references to the air's arrays: valid every step
-        self.latent = wp.float64(LATENT_HEAT_VAPORIZATION if cfg.latent_heat else 0.0)
+        self.latent_on = int(cfg.latent_heat)  # L(T) at the liquid's temperature (phase_change_latent_heat)
         self.shape = tuple(air.shape)
         self.h = float(air.cell_size)
         self.volume = wp.float64(air.cell_volume)

@@ -15,9 +15,9 @@ Phase 3 (lines 18-23): each pair's net transfer d = m_cond w_cond_c - m_eva is c
 sum_c d, each cell subtracts its d (float64 atomics).
 
 Latent heat (config ``latent_heat``): the phase change happens at the texel, so the latent heat of the net
-transfer, L sum_c d, is given to (condensation) or taken from (evaporation) the rigid particle nearest to the
-texel, whose temperature the texel reads through Eq. 7. A fixed-temperature rigid is a reservoir and absorbs
-it unchanged (documented, not tallied).
+transfer, L(T_t) sum_c d at the texel's temperature, is given to (condensation) or taken from (evaporation)
+the rigid particle nearest to the texel, whose temperature the texel reads through Eq. 7. A
+fixed-temperature rigid is a reservoir and absorbs it unchanged (documented, not tallied).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import warp as wp
 
 from hpcevap.air.sampling import AirGridView, sample_air_velocity
 from hpcevap.exchange.cells import air_weight, interp_vapor_pressure
-from hpcevap.exchange.evaporation import damping_of
+from hpcevap.exchange.evaporation import damping_of, phase_change_latent_heat
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
 from hpcevap.thermo import EvaporationLaw, wp_saturation_vapor_pressure, wp_smith_rate
 
@@ -125,7 +125,8 @@ def texel_update(
     cell_w_cond: wp.array3d(dtype=wp.float64),
     texel_max_mass: wp.array(dtype=wp.float64),
     texel_rigid: wp.array(dtype=wp.int32),
-    latent_heat: wp.float64,
+    texel_temperature: wp.array(dtype=wp.float32),
+    latent_on: int,
     air: AirGridView,
     texel_mass: wp.array(dtype=wp.float64),
     cell_evaporated: wp.array3d(dtype=wp.float64),
@@ -155,8 +156,9 @@ def texel_update(
         # leave one ulp outside, which is clamped (an ulp, not a mass).
         texel_mass[t] = wp.min(wp.max(texel_mass[t] + net, wp.float64(0.0)), texel_max_mass[t])
         r = texel_rigid[t]
-        if latent_heat > wp.float64(0.0) and r >= 0:
-            wp.atomic_add(rigid_heat, r, latent_heat * net)  # condensation (net > 0) warms the rigid
+        if latent_on != 0 and r >= 0:
+            latent = phase_change_latent_heat(latent_on, wp.float64(texel_temperature[t]))
+            wp.atomic_add(rigid_heat, r, latent * net)  # condensation (net > 0) warms the rigid
 
 
 @wp.kernel

@@ -118,8 +118,8 @@ def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
 
     Energy of the liquid, E = sum m C T: heat in (from the plate by Eq. 9 conduction in the liquid step, and
     from the air by Eqs. 13-15) = change of E + the enthalpy the vapour took, sum dm (C T + L), with T and L
-    those of each transfer (Eq. 12: the particle's T before the transfer and the constant L the exchange
-    uses; boiling: T_b and L(T_b)). The air gets the vapour mass and no heat, as the model defines it.
+    those of each transfer (Eq. 12: the particle's T before the transfer and L at that T; boiling: T_b and
+    L(T_b)). The air gets the vapour mass and no heat, as the model defines it.
     Tolerance: particle temperatures are float32; each step rounds a particle's T at most 4 times (liquid
     conduction, air heat, Eq. 12 cooling, a merge), each by <= m C T 2^-24."""
     model = drop_model("liquid.blocks.0.temperature_K=372.5", "exchange.removal_weight=0.0")
@@ -137,7 +137,10 @@ def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
         m0 = q.particle_mass.numpy().copy()
         t0 = q.particle_temperature.numpy().astype(np.float64)  # boiling has set T_b already
         launch(phase, kernel, dim, inputs, *args, **kwargs)
-        lat = float(x.latent) if phase == "exchange.particle_evaporation" else x.boiling.latent
+        if phase == "exchange.particle_evaporation":  # L at each particle's T before the transfer
+            lat = thermo.latent_heat_vaporization(t0.astype(np.float32).astype(np.float64))
+        else:
+            lat = x.boiling.latent
         vapour_enthalpy[phase] += float(np.sum((m0 - q.particle_mass.numpy()) * (c * t0 + lat)))
 
     model.launcher.launch = counting_launch

@@ -8,7 +8,7 @@ import pytest
 import warp as wp
 
 from hpcevap import thermo
-from hpcevap.constants import LATENT_HEAT_VAPORIZATION, R_WATER_VAPOR
+from hpcevap.constants import R_WATER_VAPOR
 from hpcevap.exchange.evaporation import (
     particle_evaporation_apply,
     particle_evaporation_estimate,
@@ -28,7 +28,7 @@ C_WATER = 4182.0
 LAW = thermo.evaporation_law("iapws", thermo.SMITH_A_DEFAULT, thermo.SMITH_B_DEFAULT)
 
 
-def evaporate(grid, x, mass, temps, area, dt, latent=0.0, damping=True):
+def evaporate(grid, x, mass, temps, area, dt, latent=False, damping=True):
     n = len(x)
     pc, pw = pairs_for(grid, x)
     xs, vs = vec3(x), vec3(np.zeros((n, 3)))
@@ -66,7 +66,7 @@ def evaporate(grid, x, mass, temps, area, dt, latent=0.0, damping=True):
             phi,
             int(damping),
             wp.float64(C_WATER),
-            wp.float64(latent),
+            int(latent),
             dt,
             pm,
         ],
@@ -79,7 +79,7 @@ def evaporate(grid, x, mass, temps, area, dt, latent=0.0, damping=True):
             pc,
             pm,
             wp.float64(C_WATER),
-            wp.float64(latent),
+            int(latent),
             grid.view(),
             m,
             t,
@@ -108,7 +108,7 @@ def test_particle_evaporation_matches_eq12_for_small_dt():
 
 
 @pytest.mark.parametrize("dt", [1e-3, 1e3, 1e9])
-@pytest.mark.parametrize("latent", [0.0, LATENT_HEAT_VAPORIZATION])
+@pytest.mark.parametrize("latent", [False, True])
 def test_particle_evaporation_conserves_mass_and_keeps_particles_non_negative(dt, latent):
     rng = np.random.default_rng(4)
     n = 30
@@ -124,11 +124,14 @@ def test_particle_evaporation_conserves_mass_and_keeps_particles_non_negative(dt
     assert np.all(m >= 0.0) and np.all(grid.cell_vapor.numpy() >= 0.0)
     assert np.all(m <= mass)  # particles only evaporate (condensation goes through the texture, §6.3)
     if latent:
-        # Energy: the remaining liquid paid exactly L dm, and no particle was cooled below 273.16 K.
+        # Energy: the remaining liquid paid exactly L(T_i) dm at its own temperature (2.45e6 J/kg at 290 K,
+        # 2.28e6 at 370 K: a constant L would miss by up to 7 %), and none was cooled below 273.16 K.
         lost = mass - m
-        paid = m * C_WATER * (temps.astype(np.float32) - t)
+        t0 = temps.astype(np.float32).astype(np.float64)
+        paid = m * C_WATER * (t0 - t)
         sel = m > 0
-        np.testing.assert_allclose(paid[sel], latent * lost[sel], rtol=2e-3, atol=1e-12)
+        latent_heat = thermo.latent_heat_vaporization(t0)
+        np.testing.assert_allclose(paid[sel], latent_heat[sel] * lost[sel], rtol=2e-3, atol=1e-12)
         assert t.min() >= 273.16 - 1e-3
 
 
@@ -191,7 +194,8 @@ def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True):
             w_c,
             mmax,
             i32(np.zeros(n)),
-            wp.float64(1.0),
+            tt,
+            1,
             grid.view(),
             mt,
             ev,
@@ -228,8 +232,10 @@ def test_algorithm2_bounds_and_conservation_adversarial(dt, damping):
     assert np.all((w_c >= 0.0) & (w_c <= 1.0))
     # What texels gained is what cells lost; the cumulative tallies agree with it.
     np.testing.assert_allclose(m1.sum() - m_t.sum(), co.sum() - ev.sum(), rtol=1e-9, atol=1e-24)
-    # The latent heat handed to the (single) rigid is L times the net condensed mass (here L = 1).
-    np.testing.assert_allclose(latent_net, co.sum() - ev.sum(), rtol=1e-9, atol=1e-24)
+    # The latent heat handed to the (single) rigid is each texel's net condensed mass times L at that
+    # texel's temperature (2.50e6 J/kg at 0 degC to 2.11e6 at 150 degC).
+    latent = thermo.latent_heat_vaporization(t_t.astype(np.float32).astype(np.float64))
+    np.testing.assert_allclose(latent_net, np.sum(latent * (m1 - m_t)), rtol=1e-9, atol=1e-18)
     if dt >= 10.0:
         # With huge steps some reservoir binds: empty texels, full texels or dry cells.
         assert np.any(m1 == 0.0) or np.any(m1 == m_max) or np.any(w_c < 1.0)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from hpcevap import thermo
 from hpcevap.exchange.adjust import (
     DONATION_COLUMNS,
     apply_donations,
@@ -134,7 +135,7 @@ def adjust(
     removal=0.0,
     grid=None,
     swap=True,
-    latent=2.0,
+    latent=True,
     heat_c=0.0,
     max_cell_heat=1e30,
     max_weight=None,
@@ -192,7 +193,7 @@ def adjust(
         cell_heat = wp.zeros(grid.shape, dtype=wp.float64, device=DEVICE)
         demand = wp.zeros(grid.shape, dtype=wp.float64, device=DEVICE)
         evap = wp.zeros(grid.shape, dtype=wp.float64, device=DEVICE)
-        c, lat = wp.float64(heat_c), wp.float64(latent)
+        c, lat = wp.float64(heat_c), int(latent)
         wp.launch(
             removal_heat_demand,
             dim=n,
@@ -263,30 +264,34 @@ def test_removed_particles_hand_all_their_mass_and_latent_heat_to_the_air():
     assert out["active"].tolist() == [0, 0, 1] and out["m"][0] == 0.0 and out["m"][1] == 0.0
     gained = grid.cell_vapor.numpy().sum() - vap0
     assert abs(gained - 0.025) <= 1e-15 and abs(out["evap"].sum() - 0.025) <= 1e-16
-    np.testing.assert_allclose(out["cell_heat"].sum(), -2.0 * 0.025, rtol=1e-12)  # L = 2 J/kg, C = 0 here
-    np.testing.assert_allclose(out["demand"].sum(), 2.0 * 0.025, rtol=1e-12)
+    latent = thermo.latent_heat_vaporization(300.0)  # L(T) at the particles' temperature; C = 0 here
+    np.testing.assert_allclose(out["cell_heat"].sum(), -latent * 0.025, rtol=1e-12)
+    np.testing.assert_allclose(out["demand"].sum(), latent * 0.025, rtol=1e-12)
 
 
 def test_removal_only_where_every_cell_can_pay_the_summed_latent_heat():
-    # Cells of 1 J/K that may give 1 J (1 K); L = 100 J/kg, C = 0 so need = L m. Isolated light particles:
-    # 0 at a cell centre needs 0.5 J of that cell: removed. 1 needs 1.5 J: stays. 2 and 3 need 0.8 J each,
-    # 2 all from cell (2, 2, 2), 3 split 0.6 / 0.4 between (2, 2, 2) and (2, 2, 1): each alone could go,
-    # together they ask 1.28 J of cell (2, 2, 2): both stay.
+    # Heat in units of u = L(300 K) / 100 kg (C = 0, so need = L m = 100 u per kg): cells that may give 1 u.
+    # Isolated light particles: 0 at a cell centre needs 0.5 u of that cell: removed. 1 needs 1.5 u: stays.
+    # 2 and 3 need 0.8 u each, 2 all from cell (2, 2, 2), 3 split 0.6 / 0.4 between (2, 2, 2) and
+    # (2, 2, 1): each alone could go, together they ask 1.28 u of cell (2, 2, 2): both stay.
+    u = thermo.latent_heat_vaporization(300.0) / 100.0
     grid = make_grid((3, 3, 3), h=1.0, vapor=1e-3)
     x = np.array([[0.5, 0.5, 0.5], [0.5, 2.5, 0.5], [2.5, 2.5, 2.5], [2.5, 2.5, 2.1]])
     mass = np.array([0.005, 0.015, 0.008, 0.008])
     vap0 = grid.cell_vapor.numpy().copy()
-    kw = dict(radius=0.3, removal=0.02, grid=grid, latent=100.0, max_cell_heat=1.0)
+    kw = dict(radius=0.3, removal=0.02, grid=grid, max_cell_heat=u)
     out = adjust(x, mass, np.zeros((4, 3)), [300.0] * 4, **kw)
     assert out["active"].tolist() == [0, 1, 1, 1]
-    np.testing.assert_allclose(out["demand"][2, 2, 2], 0.8 + 0.8 * 0.6, rtol=1e-6)  # float32 positions
+    np.testing.assert_allclose(out["demand"][2, 2, 2], (0.8 + 0.8 * 0.6) * u, rtol=1e-6)  # float32 positions
     gained = grid.cell_vapor.numpy() - vap0
     assert gained[0, 0, 0] == 0.005 and np.count_nonzero(gained) == 1  # the whole mass, in its one cell
-    assert out["cell_heat"][0, 0, 0] == -0.5 and np.count_nonzero(out["cell_heat"]) == 1
-    assert np.all(-out["cell_heat"] <= 1.0)  # no cell cools by more than the bound
-    # A hot particle pays its latent heat itself (C (T - 273.16) = 100 J/kg = L): removed, no cell pays.
+    assert out["cell_heat"][0, 0, 0] == pytest.approx(-0.5 * u, rel=1e-12)
+    assert np.count_nonzero(out["cell_heat"]) == 1
+    assert np.all(-out["cell_heat"] <= u)  # no cell cools by more than the bound
+    # A hot particle pays its latent heat itself (C (T - 273.16 K) >= L(T)): removed, no cell pays.
     grid = make_grid((3, 3, 3), h=1.0, vapor=1e-3)
-    out = adjust(x[1:2], [0.015], np.zeros((1, 3)), [373.16], heat_c=1.0, **{**kw, "grid": grid})
+    heat_c = 1.001 * thermo.latent_heat_vaporization(373.16) / 100.0
+    out = adjust(x[1:2], [0.015], np.zeros((1, 3)), [373.16], heat_c=heat_c, **{**kw, "grid": grid})
     assert out["active"].tolist() == [0] and np.all(out["cell_heat"] == 0.0)
 
 
