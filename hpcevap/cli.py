@@ -13,9 +13,9 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hpcevap import __version__
 from hpcevap.errors import (
@@ -234,7 +234,17 @@ def cmd_run(args: argparse.Namespace, early: _EarlySignals | None = None) -> int
         rundir.close()
 
 
-def execute_run(
+def execute_run(scene: LoadedScene, out: Path, device: str, **options: Any) -> RunResult:
+    """Build and run one loaded scene into ``out`` (locked and checked by the caller), in this process: what
+    ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
+    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed. The keywords are
+    ``execute_run_steps``'s."""
+    from hpcevap.simulation import run_to_end
+
+    return run_to_end(execute_run_steps(scene, out, device, **options))
+
+
+def execute_run_steps(
     scene: LoadedScene,
     out: Path,
     device: str,
@@ -249,13 +259,14 @@ def execute_run(
     on_first_record: Callable[[], None] | None = None,
     on_simulation: Callable[[Simulation], None] | None = None,
     stop_requested: Callable[[], bool] | None = None,
-) -> RunResult:
-    """Build and run one loaded scene into ``out`` (locked and checked by the caller), in this process: what
-    ``hpcevap run`` and each instance of ``hpcevap sweep`` do. Returns the ``RunResult``; a divergence
-    raises ``SimulationDiverged`` after ``diagnostics.nc`` says failed. ``on_first_record``: called once the
-    step-0 record is on disk; ``on_simulation``: given the Simulation before it runs (signal forwarding);
-    ``stop_requested``: a SIGTERM the caller caught during the set-up, honoured as if it came during the run
-    (checkpoint, interrupted)."""
+    handle_signals: bool = True,
+) -> Generator[None, None, RunResult]:
+    """``execute_run`` as a generator that yields after every step (the set-up runs in the first ``next``),
+    so that ``hpcevap sweep --pack`` can interleave several instances in one process. ``on_first_record``:
+    called once the step-0 record is on disk; ``on_simulation``: given the Simulation before it runs (signal
+    forwarding); ``stop_requested``: a SIGTERM the caller caught during the set-up, honoured as if it came
+    during the run (checkpoint, interrupted); ``handle_signals`` False: the caller forwards SIGTERM to the
+    Simulation itself (``notice_signal``)."""
     from hpcevap.model import Model
 
     t0 = time.perf_counter()
@@ -300,7 +311,7 @@ def execute_run(
             sim.notice_signal(signal.SIGTERM)
         t1 = time.perf_counter()
         try:
-            result = sim.run()
+            result = yield from sim.iterate(handle_signals=handle_signals)
         except OutputWriteError as exc:
             tee.write(f"failed: {exc}\n")
             raise

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, TypeVar
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from hpcevap.schedules import IterationInterval
 from hpcevap.system import System
 
 _SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+T = TypeVar("T")
 
 
 DT_LEVELS_PER_OCTAVE = 4
@@ -50,6 +51,15 @@ def quantised_dt(dt_max: float, bound: float) -> float:
         return dt_max
     k = math.ceil(DT_LEVELS_PER_OCTAVE * math.log2(dt_max / bound) - 1e-9)
     return dt_max * 2.0 ** (-k / DT_LEVELS_PER_OCTAVE)
+
+
+def run_to_end(steps: Generator[None, None, T]) -> T:
+    """Drive a step generator (``Simulation.iterate``) to its end and return what it returns."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as end:
+            return end.value
 
 
 @dataclass
@@ -325,8 +335,15 @@ class Simulation:
         return None
 
     def run(self) -> RunResult:
+        """Run to the stop criterion (SIGTERM and SIGUSR1 handled, see ``notice_signal``)."""
+        return run_to_end(self.iterate())
+
+    def iterate(self, *, handle_signals: bool = True) -> Generator[None, None, RunResult]:
+        """The run as a generator that yields after every step and returns the ``RunResult``: a caller can
+        interleave several simulations step by step (``hpcevap sweep --pack``). ``handle_signals`` False
+        leaves SIGTERM/SIGUSR1 to the caller, which forwards them with ``notice_signal``."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        previous = {s: signal.signal(s, self._on_signal) for s in _SIGNALS}
+        previous = {s: signal.signal(s, self._on_signal) for s in _SIGNALS} if handle_signals else {}
         start = time.monotonic()
         try:
             if not self.records:
@@ -340,7 +357,9 @@ class Simulation:
                     self.fields.snapshot(self.step_count, self.time)
                 if self.frames is not None:
                     self.frames.snapshot(self.step_count, self.time)
-            result = self._loop(start)
+            result = yield from self._loop(start)
+        except GeneratorExit:
+            raise  # abandoned by its caller: the last scheduled record and checkpoint stay as they are
         except BaseException:
             if self.records:
                 try:
@@ -354,7 +373,7 @@ class Simulation:
                 signal.signal(s, handler)
         return result
 
-    def _loop(self, start: float) -> RunResult:
+    def _loop(self, start: float) -> Generator[None, None, RunResult]:
         reason = self._done()
         while reason is None:
             if self.dt_schedule(self.step_count, self.time) and self.step_count > 0:
@@ -394,6 +413,7 @@ class Simulation:
                 return RunResult(
                     "interrupted", "wall-time limit: checkpoint written", self.step_count, self.time
                 )
+            yield
             reason = reason or self._done()
         self.progress.update(self.step_count, self.time, force=True)
         self.check_finite(self.record(scheduled=False))

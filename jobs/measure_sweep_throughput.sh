@@ -4,9 +4,11 @@
 #   jobs/measure_sweep_throughput.sh cpu  "1 2"                 # CPU, one rank per core
 #   jobs/measure_sweep_throughput.sh cuda "1 2 4"               # N ranks sharing card 0, time-sliced
 #   jobs/measure_sweep_throughput.sh cuda "1 2 4" mps           # the same with an MPS daemon
+#   PACK=4 jobs/measure_sweep_throughput.sh cuda "1"            # one rank running 4 instances at once
 #
-# SPEC (default configs/sweeps/drop_plate_humidity_bench.toml) and BASE (default runs/throughput) from the
-# environment. Every configuration runs the whole sweep afresh into BASE/<device>-<ranks>[-mps]; the wall time
+# SPEC (default configs/sweeps/drop_plate_humidity_bench.toml), BASE (default runs/throughput) and PACK (default
+# 1: instances each rank runs at once, hpcevap sweep --pack) from the environment. Every configuration runs the
+# whole sweep afresh into BASE/<device>[-mps][-packK]-<ranks>; the wall time
 # is the command's, end to end (start-up, kernel loads, set-up of each instance, writing). A first serial run
 # of one instance (--shard 0/1000) warms Warp's kernel cache so that no configuration pays for compiling.
 # Prints one line per configuration: ranks, wall_s, instances, instances/hour, speed-up over 1 rank, efficiency (speed-up / ranks).
@@ -24,7 +26,9 @@ if [[ $mps == mps ]]; then
   mps_start
   trap mps_stop EXIT
 fi
+pack=${PACK:-1}
 tag=$device${mps:+-mps}
+[[ $pack == 1 ]] || tag=$tag-pack$pack
 "$python" -m hpcevap.cli sweep "$spec" --out "$base/warmup-$tag" --device "$device" --quiet --no-aggregate \
   --shard 0/1000 >/dev/null || true  # one instance: compiles what the others will load
 rm -rf "$base/warmup-$tag"
@@ -35,10 +39,11 @@ for n in $ranks_list; do
   rm -rf "$out"
   t0=$(date +%s.%N)
   if [[ $n == 1 ]]; then
-    "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" --quiet --no-aggregate || true
+    "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" --pack "$pack" --quiet \
+      --no-aggregate || true
   else
     "$mpiexec" -n "$n" "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" \
-      --ranks-per-gpu "$n" --quiet --no-aggregate || true
+      --ranks-per-gpu "$n" --pack "$pack" --quiet --no-aggregate || true
   fi
   t1=$(date +%s.%N)
   done_count=$("$python" -c "import json,sys; m=json.load(open(sys.argv[1])); print(sum(e['status']=='complete' for e in m['instances'].values()))" "$out/sweep.json")

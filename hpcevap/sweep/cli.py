@@ -28,6 +28,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="K node-local ranks share each card (start CUDA MPS, docs/sweeps.md)",
     )
     p.add_argument(
+        "--pack",
+        type=int,
+        default=1,
+        metavar="K",
+        help="each rank runs K instances at once, interleaved step by step, one CUDA stream each "
+        "(several small scenes fill one card from one process; docs/sweeps.md)",
+    )
+    p.add_argument(
         "--dry-run", action="store_true", help="list the instances, ids and estimated cost; run nothing"
     )
     p.add_argument("--retry-failed", action="store_true", help="run failed instances again")
@@ -43,6 +51,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.ranks_per_gpu < 1:
         raise UserInputError(f"--ranks-per-gpu must be a positive integer (got {args.ranks_per_gpu})")
+    if args.pack < 1:
+        raise UserInputError(f"--pack must be a positive integer (got {args.pack})")
     shard = parse_shard(args.shard) if args.shard is not None else None
     if args.dry_run:
         from hpcevap.parallel.rank import is_root
@@ -57,6 +67,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         retry_failed=args.retry_failed,
         force=args.force,
         shard=shard,
+        pack=args.pack,
         aggregate=not args.no_aggregate,
         quiet=args.quiet,
     )

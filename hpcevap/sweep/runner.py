@@ -14,14 +14,18 @@ import shutil
 import signal
 import sys
 import time
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from hpcevap.errors import EXIT_INCOMPLETE, EXIT_USAGE, SimulationDiverged, UserInputError
 from hpcevap.sweep.manifest import FORMAT, manifest_name, now, read_manifest, write_manifest
 from hpcevap.sweep.mpi import Ranks, bind_device, device_identity
 from hpcevap.sweep.spec import Instance, Sweep, parse_shard, resolve
+
+if TYPE_CHECKING:
+    from hpcevap.simulation import Simulation
 
 EXIT_OK = 0
 EXIT_SOME_FAILED = 1
@@ -43,6 +47,7 @@ class Options:
     retry_failed: bool = False
     force: bool = False
     shard: tuple[int, int] | None = None
+    pack: int = 1
     aggregate: bool = True
     quiet: bool = False
 
@@ -255,8 +260,25 @@ def _one_line(exc: BaseException) -> str:
 def run_instance(
     sweep: Sweep, inst: Instance, out: Path, device: str, action: str, stop_requested: list[int] | None = None
 ) -> dict[str, Any]:
-    """Run one instance in this process into DIR/runs/<id>; never raises for the instance's own failure."""
-    from hpcevap.cli import execute_run
+    """Run one instance in this process into DIR/runs/<id>; never raises for the instance's own failure.
+    Returns the manifest update of its end."""
+    from hpcevap.simulation import run_to_end
+
+    return run_to_end(instance_steps(sweep, inst, out, device, action, stop_requested))
+
+
+def instance_steps(
+    sweep: Sweep,
+    inst: Instance,
+    out: Path,
+    device: str,
+    action: str,
+    stop_requested: list[int] | None = None,
+    on_simulation: Callable[[Simulation], None] | None = None,
+    handle_signals: bool = True,
+) -> Generator[None, None, dict[str, Any]]:
+    """``run_instance`` as a generator that yields after every step of the instance (``--pack``)."""
+    from hpcevap.cli import execute_run_steps
     from hpcevap.output.rundir import RunDirectory
 
     directory = run_dir(out, inst.id)
@@ -268,7 +290,7 @@ def run_instance(
     rundir = None
     try:
         rundir = RunDirectory.acquire(directory)  # as `hpcevap run`: a second sweep into DIR cannot mix files
-        result = execute_run(
+        result = yield from execute_run_steps(
             inst.scene,
             directory,
             device,
@@ -279,6 +301,8 @@ def run_instance(
             wall_time_limit=stop.wall_time_limit_s,
             source=sweep.path,
             attributes=instance_attributes(sweep, inst),
+            on_simulation=on_simulation,
+            handle_signals=handle_signals,
         )
         steps, sim_time = result.step, result.time
         if result.status == "complete":
@@ -334,6 +358,88 @@ def _compile_first(inst: Instance, device: str) -> None:
     except Exception:
         pass  # the instance itself will fail with its reason
     gc.collect()
+
+
+def _report_running(ranks: Ranks, iid: str, device: str) -> None:
+    ranks.report(
+        {
+            "id": iid,
+            "status": "running",
+            "rank": ranks.rank,
+            "host": ranks.host,
+            "device": device,
+            "started": now(),
+            "reason": None,
+            "exit_status": None,
+            "attempts_add": 1,
+        }
+    )
+
+
+@dataclass
+class _Slot:
+    """One of the instances a packed rank runs at once: its step generator, CUDA stream and Simulation."""
+
+    iid: str
+    steps: Generator[None, None, dict[str, Any]]
+    stream: Any
+    sims: list[Simulation]
+
+
+def _run_packed(
+    sw: Sweep,
+    work: list[tuple[str, str]],
+    by_id: dict[str, Instance],
+    ranks: Ranks,
+    out: Path,
+    device: str,
+    stop_requested: list[int],
+    pack: int,
+) -> None:
+    """Up to ``pack`` instances at once in this process, advanced one step each in turn. On a GPU each has
+    its own CUDA stream, so one instance's step graph runs on the card while the host launches the next
+    one's: several small scenes fill one card from one process, without CUDA MPS. Each instance computes
+    exactly what it computes alone (its own arrays, its own stream, the same launches in the same order);
+    on the CPU the interleaving only changes the order of independent work. A free slot takes the next
+    instance from the shared counter, so the ranks stay dynamically balanced."""
+    import warp as wp
+
+    cuda = wp.get_device(device).is_cuda
+    active: list[_Slot] = []
+    exhausted = False
+    forwarded = False
+    while True:
+        while not exhausted and not stop_requested and len(active) < pack:
+            k = ranks.next_index()
+            if k >= len(work):
+                exhausted = True
+                break
+            iid, action = work[k]
+            _report_running(ranks, iid, device)
+            sims: list[Simulation] = []
+            steps = instance_steps(
+                sw, by_id[iid], out, device, action, stop_requested, sims.append, handle_signals=False
+            )
+            active.append(_Slot(iid, steps, wp.Stream(device) if cuda else None, sims))
+        if not active:
+            return
+        if stop_requested and not forwarded:  # Slurm's SIGTERM: every running instance checkpoints
+            forwarded = True
+            for slot in active:
+                for sim in slot.sims:
+                    sim.notice_signal(signal.SIGTERM)
+        for slot in list(active):
+            try:
+                if slot.stream is None:
+                    next(slot.steps)
+                else:
+                    with wp.ScopedStream(slot.stream, sync_enter=False):
+                        next(slot.steps)
+            except StopIteration as end:
+                active.remove(slot)
+                if slot.stream is not None:
+                    wp.synchronize_stream(slot.stream)
+                ranks.report(end.value)
 
 
 def sweep(opts: Options) -> int:
@@ -410,7 +516,9 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
         ranks.node_barrier()
     by_id = {i.id: i for i in sw.instances}
     ranks.start_counter()
-    while not stop_requested:
+    if opts.pack > 1:
+        _run_packed(sw, work, by_id, ranks, out, device, stop_requested, opts.pack)
+    while opts.pack == 1 and not stop_requested:
         k = ranks.next_index()
         if k >= len(work):
             break
@@ -418,19 +526,7 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
         inst = by_id[iid]
         if stop_requested:  # SIGTERM arrived between instances: this one stays pending
             break
-        ranks.report(
-            {
-                "id": iid,
-                "status": "running",
-                "rank": ranks.rank,
-                "host": ranks.host,
-                "device": device,
-                "started": now(),
-                "reason": None,
-                "exit_status": None,
-                "attempts_add": 1,
-            }
-        )
+        _report_running(ranks, iid, device)
         update = run_instance(sw, inst, out, device, action, stop_requested)
         if update["status"] == "interrupted" and "SIGTERM" in (update["reason"] or ""):
             stop_requested.append(signal.SIGTERM)

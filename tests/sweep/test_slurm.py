@@ -86,7 +86,7 @@ def test_mpi_job_checkpoints_on_sigterm_requeues_and_completes(slurm) -> None:
     log = base / "mpi.out"
     job = _sh(env, "sbatch", "--parsable", "--ntasks=2", f"--output={log}", str(JOBS / "sweep.sbatch"),
               str(spec), str(out))  # fmt: skip
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 300  # a loaded 2-core machine: job start, two Python start-ups, set-up
     while time.monotonic() < deadline:  # both ranks are inside an instance
         m = manifest(out) if (out / "sweep.json").exists() else {"instances": {}}
         running = [i for i, e in m["instances"].items() if e["status"] == "running"]
