@@ -107,3 +107,15 @@ def test_sigterm_checkpoints_every_packed_instance_and_the_rerun_equals_an_unint
     second = run_sweep(spec, out, "--pack", "2")
     assert second.returncode == 0, second.stdout + second.stderr
     _assert_same_runs(whole, out, list(m["instances"]))
+
+
+def test_packs_on_two_mpi_ranks_equal_the_unpacked_mpi_sweep(mpi_sweep, tmp_path: Path) -> None:
+    spec, reference, first = mpi_sweep
+    assert first.returncode == 0, first.stderr
+    out = tmp_path / "packed"
+    done = run_sweep(spec, out, "--pack", "2", ranks=2)
+    assert done.returncode == 0, done.stdout + done.stderr
+    m = manifest(out)
+    assert {e["status"] for e in m["instances"].values()} == {"complete"}
+    assert {e["rank"] for e in m["instances"].values()} == {0, 1}, "both ranks run a pack"
+    _assert_same_runs(reference, out, list(m["instances"]))
