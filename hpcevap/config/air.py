@@ -125,3 +125,22 @@ class AirConfig(Section):
     boundary: Boundaries = Boundaries()
     inflow: list[Nozzle] = Field(default_factory=list)
     blob: list[Blob] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _inflow_can_leave(self) -> AirConfig:
+        """Air blown in must be able to go somewhere: the projection of an incompressible flow in a closed
+        box has no solution with a net inflow (the pressure solve diverges), and a frozen still-air field
+        piles the inflow up in the first cells without bound."""
+        if not self.inflow:
+            return self
+        if all(getattr(self.boundary, face) == "wall" for face in FACE_NAMES):
+            raise ValueError(
+                "air.inflow blows air into a closed box: set at least one face of [air.boundary] to "
+                '"open" for it to leave through'
+            )
+        if not self.solve_flow:
+            raise ValueError(
+                "air.inflow needs the flow solved: with solve_flow = false the air stays still and the "
+                "inflow piles up at the nozzle; set solve_flow = true or remove the inflow"
+            )
+        return self

@@ -184,3 +184,21 @@ def test_largest_dt_runs_without_numpy_warnings(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "Warning" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize(
+    "sets,allowed",
+    [
+        (['air.boundary.x_min="wall"', 'air.boundary.x_max="wall"'], 'to "open"'),
+        (["air.solve_flow=false"], "set solve_flow = true"),
+    ],
+    ids=["closed_box", "frozen_flow"],
+)
+def test_an_inflow_with_nowhere_to_go_is_refused(sets: list[str], allowed: str, tmp_path: Path, capsys):
+    """Both diverged to NaN at step 10 (the projection of a closed box with a net inflow has no solution; a
+    frozen still-air field piles the inflow up at the nozzle): refused before anything is written."""
+    out = tmp_path / "run"
+    argv = ["run", str(SCENES / "sca_logo_tex.toml"), "--device", "cpu", "--out", str(out)]
+    line = _one_line_error(capsys, [*argv, *[a for s in sets for a in ("--set", s)]])
+    assert "sca_logo_tex.toml: air: air.inflow" in line and allowed in line, line
+    assert not out.exists()
