@@ -31,7 +31,13 @@ from typing import Any
 import warp as wp
 
 from hpcevap.air.pcg import BLOCK, padded_cell
-from hpcevap.air.transport import advective_fluxes, apply_limited_flux, boundary_net_inflow, donor_scale
+from hpcevap.air.transport import (
+    advective_fluxes,
+    apply_limited_flux,
+    boundary_net_inflow,
+    donor_scale,
+    fold_step_inflow,
+)
 
 
 @wp.kernel
@@ -126,6 +132,8 @@ class ScalarAdvection:
         self.substep = wp.array([0, 1], dtype=wp.int32, device=dev)
         self.sub_dt = wp.zeros(1, dtype=wp.float64, device=dev)
         self.not_done = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.step_inflow = wp.zeros(1, dtype=wp.float64, device=dev)
+        """This step's net inflow of vapour and fog, folded into ``air.boundary_inflow`` at its end."""
         self.always = wp.array([0, 1], dtype=wp.int32, device=dev)
         """A sub-step state that never idles, for the limiter launches of the diffusion."""
         nx, ny, nz = air.shape
@@ -159,7 +167,7 @@ class ScalarAdvection:
                 phase,
                 boundary_net_inflow,
                 self.boundary_threads,
-                [nx, ny, nz, weight, *air.flux, air.donor, substep, air.boundary_inflow],
+                [nx, ny, nz, weight, *air.flux, air.donor, substep, self.step_inflow],
                 block_dim=BLOCK,
             )
         average = base is not None
@@ -245,6 +253,7 @@ class ScalarAdvection:
         else:
             for _ in range(self.n_max):
                 substep()
+        L.launch(self.PHASE, fold_step_inflow, 1, [self.step_inflow, air.boundary_inflow])
 
     def last(self) -> tuple[int, float, float]:
         """(sub-steps, max Courant sum nu of the whole dt, fraction of dt moved) of the last step: a host

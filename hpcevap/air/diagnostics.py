@@ -111,7 +111,7 @@ class AirDiagnosticsMixin:
         nsub, courant, fraction = self.advection.last()
         any_air = bool(air.any())
         return {
-            "boundary_water_inflow": float(self.boundary_inflow.numpy()[0]),
+            "boundary_water_inflow": self.inflow_total(),
             "mean_air_temperature": float(a["T"][air].mean()) if any_air else float("nan"),
             "max_air_speed": float(speed[air].max()) if any_air else 0.0,
             "cfl_number": float(

@@ -109,7 +109,9 @@ class AirSystem(AirDiagnosticsMixin, System):
         fs = [geom.face_shape(a) for a in range(3)]
         self.face_u, self.face_v, self.face_w = (wp.zeros(s, dtype=wp.float32, device=dev) for s in fs)
         self.pressure = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
-        self.boundary_inflow = wp.zeros(1, dtype=wp.float64, device=dev)
+        self.boundary_inflow = wp.zeros(2, dtype=wp.float64, device=dev)
+        """Cumulative net water (vapour and fog) in through open and nozzle faces [kg]: [running sum, its
+        compensation]; the total is their sum (``inflow_total``, ``transport.fold_step_inflow``)."""
 
         # Scratch, allocated once.
         self.faces = (self.face_u, self.face_v, self.face_w)
@@ -305,6 +307,11 @@ class AirSystem(AirDiagnosticsMixin, System):
             "pressure": self.pressure,
             "boundary_inflow": self.boundary_inflow,
         }
+
+    def inflow_total(self) -> float:
+        """Cumulative net water in through open and nozzle faces [kg] (a host read, outside the step)."""
+        hi, lo = self.boundary_inflow.numpy()
+        return float(hi) + float(lo)
 
     def water_mass(self) -> float:
         """Total vapour [kg], summed in float64 on the host (outside the step)."""

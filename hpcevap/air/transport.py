@@ -302,6 +302,27 @@ def boundary_net_inflow(
 
 
 @wp.kernel
+def fold_step_inflow(step: wp.array(dtype=wp.float64), total: wp.array(dtype=wp.float64)):
+    """total[0] + total[1] += step[0], then step[0] = 0 for the next step (one thread).
+
+    The boundary flux of a step is summed into ``step`` from zero (its block sums round relative to the
+    step's inflow), and added to the run's cumulative inflow once, with Neumaier's compensated summation
+    (Kahan-Babuska; Neumaier 1974, ZAMM 54, 39): ``total[1]`` keeps what the addition to the large running
+    total ``total[0]`` rounded away. In a steady flow every step adds the same numbers in the same order,
+    so the roundings of a plain running sum repeat and add up linearly instead of averaging out: sca_logo's
+    budget drifted by 1.2e-15 kg (1.5e-11 of its water) over 1000 steps at the paper's resolution."""
+    x = step[0]
+    s = total[0]
+    t = s + x
+    if wp.abs(s) >= wp.abs(x):
+        total[1] = total[1] + ((s - t) + x)
+    else:
+        total[1] = total[1] + ((x - t) + s)
+    total[0] = t
+    step[0] = wp.float64(0.0)
+
+
+@wp.kernel
 def temperature_to_heat(
     temperature: wp.array3d(dtype=float), volume: wp.float64, heat: wp.array3d(dtype=wp.float64)
 ):

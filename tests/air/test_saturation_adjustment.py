@@ -141,7 +141,7 @@ def test_fog_is_carried_with_the_air_and_booked_at_open_faces() -> None:
         air.step(0.02)
         q = fog.cell_fog.numpy()
         assert q.min() >= 0.0
-        inflow = float(air.boundary_inflow.numpy()[0])
+        inflow = air.inflow_total()
         total = air.water_mass() + fog.water_mass()
         worst = max(worst, abs(total - start - inflow) / total)
     q = fog.cell_fog.numpy()

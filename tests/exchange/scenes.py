@@ -51,7 +51,7 @@ class Budget:
         liq = m.liquid.water_mass() if m.liquid is not None else 0.0
         tex = m.surface.water_mass() if m.surface is not None else 0.0
         fog = sum(s.water_mass() for s in m.extra if s.budget_variable == "fog_water_mass")
-        inflow = float(m.air.boundary_inflow.numpy()[0])
+        inflow = m.air.inflow_total()
         return vap, liq, tex, fog, inflow
 
     def record(self) -> None:

@@ -218,7 +218,7 @@ def test_sca_logo_emits_particles_that_stay_on_the_mirror(sca_logo):
     m = sca_logo["model"]
     q = m.liquid
     assert np.all(q.particle_mass.numpy() <= q.base_mass * (1 + 1e-12))
-    assert abs(fin["mass_error"]) < 1e-10 * fin["total_water_mass"]
+    assert abs(fin["mass_error"]) < 1e-13 * fin["total_water_mass"], fin["mass_error"]
 
 
 # -- sca_logo_tex: the logo in the texture (textures only) ------------------------------------------------
@@ -241,7 +241,8 @@ def test_sca_logo_tex_shows_the_logo_with_its_shipped_settings():
     assert np.all(mass >= 0.0) and np.all(mass <= cap)
     fin = d["final"]
     assert fin["relative_humidity_max"] <= 1.0 + 1e-3 and 270.0 < fin["mean_air_temperature"] < 300.0
-    assert abs(fin["mass_error"]) < 1e-10 * fin["total_water_mass"]  # round-off over 1000 steps
+    # round-off only: the cumulative boundary inflow is a compensated sum (air/transport.fold_step_inflow)
+    assert abs(fin["mass_error"]) < 1e-13 * fin["total_water_mass"], fin["mass_error"]
 
 
 # -- the other scenes with liquid: placement over 2 s ------------------------------------------------------
