@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 
 from hpcevap.air import kernels as K
+from hpcevap.air.grid import AIR
 from hpcevap.thermo import saturation_vapor_density
 
 
@@ -95,7 +96,7 @@ class AirDiagnosticsMixin:
 
     def diagnostics(self: Any) -> dict[str, float]:
         a = self._host()
-        air = a["flag"] == 0
+        air = a["flag"] == AIR
         centred = np.stack(
             [
                 0.5 * (a["u"][:-1] + a["u"][1:]),

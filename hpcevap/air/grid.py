@@ -62,7 +62,7 @@ def face_types(geom: GridGeometry, air: AirConfig) -> list[np.ndarray]:
             kind = getattr(air.boundary, FACE_NAMES[2 * axis + side])
             sl = [slice(None)] * 3
             sl[axis] = 0 if side == 0 else geom.shape[axis]
-            t[tuple(sl)] = 1 if kind == "wall" else 2
+            t[tuple(sl)] = FACE_WALL if kind == "wall" else FACE_OPEN
         out.append(t)
     for n, noz in enumerate(air.inflow):
         f = FACE_NAMES.index(noz.face)
@@ -82,7 +82,7 @@ def face_types(geom: GridGeometry, air: AirConfig) -> list[np.ndarray]:
                 key=f"air.inflow[{n}]",
             )
         plane = out[axis][tuple(sl)]
-        plane[patch] = 3 + n
+        plane[patch] = FACE_NOZZLE + n
     return out
 
 
@@ -95,7 +95,7 @@ def open_face_count(geom: GridGeometry, types: list[np.ndarray]) -> np.ndarray:
         hi = [slice(None)] * 3
         lo[axis] = slice(0, geom.shape[axis])
         hi[axis] = slice(1, geom.shape[axis] + 1)
-        c += (t[tuple(lo)] == 2).astype(np.int32) + (t[tuple(hi)] == 2).astype(np.int32)
+        c += (t[tuple(lo)] == FACE_OPEN).astype(np.int32) + (t[tuple(hi)] == FACE_OPEN).astype(np.int32)
     return c
 
 

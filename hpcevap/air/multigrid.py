@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from hpcevap.air.grid import AIR, SOLID, is_air, shifted
+from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, is_air, shifted
 from hpcevap.air.pcg import BLOCK, SevenPointOperator, padded_cell, set_operator, unravel
 from hpcevap.launch import KernelLauncher
 
@@ -470,9 +470,9 @@ def open_sides(face_type: list[np.ndarray], static_flag: np.ndarray) -> list[np.
     for axis in range(3):
         n = static_flag.shape[axis]
         t = face_type[axis]
-        lo = np.take(t, np.arange(n), axis=axis) == 2
-        hi = np.take(t, np.arange(1, n + 1), axis=axis) == 2
-        out += [lo & (static_flag == 0), hi & (static_flag == 0)]
+        lo = np.take(t, np.arange(n), axis=axis) == FACE_OPEN
+        hi = np.take(t, np.arange(1, n + 1), axis=axis) == FACE_OPEN
+        out += [lo & (static_flag == AIR), hi & (static_flag == AIR)]
     return out
 
 

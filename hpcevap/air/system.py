@@ -34,7 +34,7 @@ import warp as wp
 from hpcevap.air import kernels as K
 from hpcevap.air.advection import ScalarAdvection
 from hpcevap.air.diagnostics import AirDiagnosticsMixin
-from hpcevap.air.grid import GridGeometry, face_types, open_face_count
+from hpcevap.air.grid import SOLID, GridGeometry, face_types, open_face_count
 from hpcevap.air.initial import initial_state, static_solid_cells
 from hpcevap.air.multigrid import Multigrid
 from hpcevap.air.pcg import BLOCK, PCG
@@ -103,7 +103,7 @@ class AirSystem(AirDiagnosticsMixin, System):
             static_solid_cells(scene, geom, rigids, launcher), dtype=wp.int32, device=dev
         )
         self.cell_flag = wp.clone(self.static_flag)
-        solid = self.static_flag.numpy() == 1
+        solid = self.static_flag.numpy() == SOLID
         self.cell_vapor = wp.array(np.where(solid, 0.0, init.vapor_mass), dtype=wp.float64, device=dev)
         self.cell_temperature = wp.array(init.temperature, dtype=wp.float32, device=dev)
         fs = [geom.face_shape(a) for a in range(3)]
