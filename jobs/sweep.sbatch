@@ -7,6 +7,7 @@
 #   sbatch --gpus-per-task=1 jobs/sweep.sbatch configs/sweeps/drop_plate_humidity.toml runs/sweeps/drop
 #   sbatch --ntasks=8 jobs/sweep.sbatch SPEC DIR [--retry-failed] [--force]      # CPU-only partition
 #   HPCEVAP_MPS=1 HPCEVAP_RANKS_PER_GPU=4 sbatch --ntasks=4 --gpus=1 jobs/sweep.sbatch SPEC DIR
+#   sbatch --ntasks=1 --gpus=1 jobs/sweep.sbatch SPEC DIR --pack 4    # 4 instances at once in one rank
 #
 # GPUs are requested on the command line (a partition without GPUs takes the script as it is); each rank
 # binds to card (node-local rank / HPCEVAP_RANKS_PER_GPU) of what it sees, or the CPU where it sees none.
