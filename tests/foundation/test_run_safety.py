@@ -66,8 +66,10 @@ def test_overwrite_keeps_the_earlier_run_when_setup_fails(tmp_path: Path, capsys
     (out / "images" / "old.png").write_bytes(b"an earlier picture")
     before = _files(out)
     capsys.readouterr()
-    # validates, but set-up refuses the nozzle: on feddaee the earlier run was already deleted here
-    assert _run(out, "--steps", "3", "--overwrite", "--set", NOZZLE_OFF_GRID) == 2
+    # validates (an open face for the inflow), but set-up refuses the nozzle: on feddaee the earlier run was
+    # already deleted here
+    off_grid = ["--set", NOZZLE_OFF_GRID, "--set", 'air.boundary.x_max="open"']
+    assert _run(out, "--steps", "3", "--overwrite", *off_grid) == 2
     assert "nozzle" in _one_line(capsys.readouterr().err)
     assert _files(out) == before
     _no_temporaries(out)
