@@ -392,16 +392,19 @@ class LiquidSystem(System):
         """min of CFL (cfl s / max|v|), force (0.25 sqrt(h / a), Monaghan 1992), viscous (0.125 h^2 / nu) and
         conductive (0.1 rho C h^2 / k) limits [s]. a is the largest of the last step's accelerations,
         |g| and the a-priori cohesion bound (``cohesion_accel_bound``): before the first step the measured
-        accelerations are zero, and a first step at the scene's dt_s is where a drop blew up."""
+        accelerations are zero, and a first step at the scene's dt_s is where a drop blew up. With no
+        particle yet (a dry mirror whose texels will emit) the same bounds hold for a particle at rest:
+        particles can appear in any step before the next evaluation, and the first ones emitted at the
+        scene's 5 ms dt into a dry sca_logo mirror were thrown 45 mm up by their own pressure."""
         act = self._active_host()
-        if not act.any():
-            return None
         h, s, cfg = self.support_radius, self.spacing, self.cfg
-        v = self.particle_v.numpy()[act]
-        a = (self.particle_accel.numpy() + self.particle_pressure_accel.numpy())[act]
         bounds = [0.1 * self.liquid_density * self.liquid_heat_capacity * h * h / self.liquid_conductivity]
-        vmax = max(float(np.sqrt((v * v).sum(1).max())), self.velocity_floor)
-        amax = max(float(np.sqrt((a * a).sum(1).max())), self.accel_floor)
+        vmax, amax = self.velocity_floor, self.accel_floor
+        if act.any():
+            v = self.particle_v.numpy()[act]
+            a = (self.particle_accel.numpy() + self.particle_pressure_accel.numpy())[act]
+            vmax = max(float(np.sqrt((v * v).sum(1).max())), vmax)
+            amax = max(float(np.sqrt((a * a).sum(1).max())), amax)
         if vmax > 0:
             bounds.append(cfg.cfl_factor * s / vmax)
         if amax > 0:

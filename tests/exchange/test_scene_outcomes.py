@@ -212,9 +212,11 @@ def test_sca_logo_emits_particles_that_stay_on_the_mirror(sca_logo):
     fin, ini = sca_logo["final"], sca_logo["initial"]
     assert fin["particles_emitted_total"] > 0
     assert fin["particle_count"] > ini["particle_count"]
+    assert ini["particle_count"] == 0  # the mirror starts dry, with no liquid, as in the paper
     for c in sca_logo["checks"]:
         assert c["on_plane"] == c["particles"], c  # over the mirror's face, none off its edge
-        assert c["z_max"] < 0.01 + 0.003, c  # on the mirror (top at 10 mm), not splashed off it
+        if c["particles"]:
+            assert c["z_max"] < 0.01 + 0.003, c  # on the mirror (top at 10 mm), not splashed off it
     m = sca_logo["model"]
     q = m.liquid
     assert np.all(q.particle_mass.numpy() <= q.base_mass * (1 + 1e-12))
