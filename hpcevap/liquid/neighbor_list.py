@@ -14,7 +14,7 @@ Every pass at x (heat, non-pressure forces, pressure acceleration, DFSPH, surfac
 inside h.
 
 PCISPH evaluates its densities at the predicted positions x*, which move away from x within the step: by
-dt v, and in an iteration that overshoots by much more (the 8-particle droplet of sca_logo, pulled together
+dt v, and in an iteration that overshoots by much more (a droplet of 8 particles on a mirror, pulled together
 by cohesion, gets a predicted jump of ~1.2 h into the mirror under it). A pair within h at x* was within
 h + |x*_i - x_i| + |x*_j - x_j| at x, and a boundary particle within h of x*_i was within h + |x*_i - x_i|
 of x_i: the pressure pass reads the lists while that bound stays inside R (``pcisph.py``: the largest
