@@ -1,4 +1,4 @@
-"""The 8-particle droplet of sca_logo (surface tension and adhesion on) falls onto the mirror and rests there.
+"""A droplet of 8 particles on sca_logo's mirror (surface tension and adhesion on) falls and rests there.
 
 PCISPH's first iterations on this droplet overshoot: cohesion pulls its 8 particles together, the first
 pressure it builds predicts a jump of ~1.2 h (0.7 mm) into the mirror. Its densities at those predicted
@@ -15,17 +15,21 @@ import numpy as np
 
 SCENE = Path(__file__).resolve().parents[2] / "configs" / "scenes" / "sca_logo.toml"
 TEST_RESOLUTION = ["air.cell_size_m=0.01", "surface.texel_size_m=0.001"]  # as tests/exchange
+DROPLET = (  # 2 x 2 x 2 particles of 0.6 mm, 1.5-2.7 mm above the mirror's face (the scene itself starts dry)
+    'liquid.blocks=[{shape="box", min_m=[0.05, 0.05, 0.0115], max_m=[0.0512, 0.0512, 0.0127], '
+    "temperature_K=277.15}]"
+)
 
 
 def test_sca_logo_droplet_rests_on_the_mirror() -> None:
     from hpcevap.validation.scene_outcome import run
 
-    d = run(str(SCENE), TEST_RESOLUTION, stop_time=0.05, every=5, keep_model=True)
+    d = run(str(SCENE), [*TEST_RESOLUTION, DROPLET], stop_time=0.05, every=5, keep_model=True)
     assert d["status"] == "complete", d["status"]
     liq = d["model"].liquid
     act = liq.particle_active.numpy().astype(bool)
     v = np.linalg.norm(liq.particle_v.numpy()[act], axis=1)
-    block_top = 0.0127  # the droplet's block in the scene (max_m), 2.7 mm above the mirror's face
+    block_top = 0.0127  # the droplet's block (max_m), 2.7 mm above the mirror's face
     for c in d["checks"]:
         assert c["particles"] == 8 and c["on_plane"] == 8 and c["inside_rigid"] == 0, c
         # it only falls and spreads: never above the block it starts in (a burst threw it 10 mm up)
