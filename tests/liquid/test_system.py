@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from hpcevap.constants import GRAVITY
 from tests.liquid.conftest import build
 
 
@@ -113,4 +114,7 @@ def test_dry_start_has_room_for_condensation(tmp_path):
     assert liq.initial_count == 0 and liq.capacity == 64
     liq.step(1.0e-3)
     assert liq.water_mass() == 0.0 and liq.diagnostics()["particle_count"] == 0
-    assert liq.max_stable_dt() is None
+    # particles may be emitted in any step: the bound is a particle at rest's, at most the force bound of
+    # gravity alone (Monaghan 1992), not "none" (at the scene's dt the first emitted ones were thrown off)
+    bound = liq.max_stable_dt()
+    assert bound is not None and 0.0 < bound <= 0.25 * np.sqrt(liq.support_radius / GRAVITY)
