@@ -36,6 +36,9 @@ class Patch:
     inside: InsideTest
     area: float
     """Surface area of the patch [m2], to size the number of initial darts."""
+    rim_distance: Callable[[np.ndarray], np.ndarray] | None = None
+    """(n, 2) chart-metric coordinates -> distance to the rim of a face that ends at a convex edge (a flat
+    rectangle's border); None where the patch has no such rim (a closed cylinder's seam, a mesh)."""
 
 
 @dataclass
@@ -52,7 +55,8 @@ class ChartTexels:
     """(row, col) of the texel in the chart image."""
     image_shape: tuple[int, int]
     analytic_area: float
-    patches: list[tuple[np.ndarray, np.ndarray, WorldMap, InsideTest, float]] = field(default_factory=list)
+    patches: list[tuple] = field(default_factory=list)
+    """(lo, hi, to_world, inside, area[, rim_distance]): the fields of ``Patch`` after its chart."""
 
 
 @dataclass
@@ -128,7 +132,7 @@ def build_atlas(rigids: list, scene_dir: Path, default_texel_m: float) -> Atlas:
     for cid, (body, c) in enumerate(parts):
         charts.append(Chart(c.name, body, c.image_shape, c.analytic_area, start, start + len(c.area)))
         start += len(c.area)
-        patches.extend(Patch(cid, lo, hi, fw, ins, a) for lo, hi, fw, ins, a in c.patches)
+        patches.extend(Patch(cid, *p) for p in c.patches)
 
     def cat(attr: str, dtype: type, width: int | None) -> np.ndarray:
         arrays = [getattr(c, attr) for _, c in parts]

@@ -9,11 +9,11 @@ the same rigid.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hpcevap.surface.atlas import Atlas
+from hpcevap.surface.atlas import Atlas, Patch
 from hpcevap.surface.neighbors import nearest
 from hpcevap.surface.poisson_bridson2007 import poisson_disk_seeds
 
@@ -33,9 +33,18 @@ class Seeding:
     """(count,) the seed of every texel, -1 for texels of rigids that do not emit."""
 
 
-def build_seeding(atlas: Atlas, emitting_bodies: set[int], r: float, lift: float, seed: int) -> Seeding:
+def build_seeding(
+    atlas: Atlas, emitting_bodies: set[int], r: float, lift: float, seed: int, rim_margin: float = 0.0
+) -> Seeding:
+    """Poisson-disk seeds on the emitting bodies' charts, and each texel's seed. Seeds keep ``rim_margin``
+    from the rim of a flat face (``Patch.rim_distance``): a particle emitted within its support radius of a
+    convex edge has boundary particles only below and beside it, and the Akinci boundary pressure pushes it
+    over the rim (on sca_logo's mirror particles emitted 0.3 mm from the rim slid off it and fell to the
+    floor of the box)."""
     rng = np.random.default_rng(seed)
-    patches = [p for p in atlas.patches if atlas.charts[p.chart].body in emitting_bodies]
+    patches = [
+        _away_from_rim(p, rim_margin) for p in atlas.patches if atlas.charts[p.chart].body in emitting_bodies
+    ]
     x, surf, normal, chart = poisson_disk_seeds(patches, r, lift, rng)
     chart_body = np.array([c.body for c in atlas.charts], np.int32)
     body = chart_body[chart] if len(chart) else np.zeros(0, np.int32)
@@ -56,3 +65,10 @@ def build_seeding(atlas: Atlas, emitting_bodies: set[int], r: float, lift: float
     counts = np.bincount(texel_seed[owned], minlength=len(x)) if len(x) else np.zeros(0, np.int64)
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
     return Seeding(x, surf, normal, chart, body, start, order.astype(np.int32), texel_seed.astype(np.int32))
+
+
+def _away_from_rim(patch: Patch, margin: float) -> Patch:
+    if patch.rim_distance is None or margin <= 0.0:
+        return patch
+    inside, rim = patch.inside, patch.rim_distance
+    return replace(patch, inside=lambda p: inside(p) & (rim(p) >= margin))

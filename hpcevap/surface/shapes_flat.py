@@ -48,6 +48,9 @@ def rect_chart(
     def inside(p: np.ndarray) -> np.ndarray:
         return (np.abs(p[:, 0]) <= half_u) & (np.abs(p[:, 1]) <= half_v)
 
+    def rim_distance(p: np.ndarray) -> np.ndarray:
+        return np.minimum(half_u - np.abs(p[:, 0]), half_v - np.abs(p[:, 1]))
+
     lo, hi = np.array([-half_u, -half_v]), np.array([half_u, half_v])
     return ChartTexels(
         name=name,
@@ -58,7 +61,7 @@ def rect_chart(
         pixel=pixel,
         image_shape=(n_v, n_u),
         analytic_area=4.0 * half_u * half_v,
-        patches=[(lo, hi, to_world, inside, 4.0 * half_u * half_v)],
+        patches=[(lo, hi, to_world, inside, 4.0 * half_u * half_v, rim_distance)],
     )
 
 

@@ -118,3 +118,19 @@ def test_mesh_seeds_keep_r_and_cover_every_triangle(tmp_path):
     gap = np.linalg.norm(surf.atlas.x[:, None] - surf.seeding.surface_x[None], axis=2).min(1)
     assert gap.max() < 2.0 * R_SEED  # measured 1.04 r
     _check_partition(surf)
+
+
+def test_seeds_keep_the_liquid_support_radius_from_a_flat_rim(tmp_path):
+    """With a liquid, no seed lies within its support radius h of a plane's rim (an emitted particle there is
+    pushed over the convex edge by the boundary pressure); the inner rectangle is still covered."""
+    liquid = "[liquid]\nparticle_spacing_m = 0.01\nmin_capacity = 10\n"
+    surf = build(write_scene(tmp_path, liquid + PLANE, spacing=R_SEED, texel=0.002))
+    h = 2.0 * 0.01  # support_radius_factor 2 x spacing
+    sx = surf.seeding.surface_x
+    rim = np.minimum(0.08 - np.abs(sx[:, 0]), 0.05 - np.abs(sx[:, 1]))
+    assert surf.seed_count > 0 and rim.min() >= h - 1e-12, rim.min()
+    tx = surf.atlas.x
+    inner = np.minimum(0.08 - np.abs(tx[:, 0]), 0.05 - np.abs(tx[:, 1])) >= h
+    d = np.linalg.norm(tx[inner][:, None] - sx[None], axis=2).min(1)
+    assert d.max() < 2.0 * R_SEED
+    _check_partition(surf)
