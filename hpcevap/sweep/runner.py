@@ -489,7 +489,7 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
             None if opts.quiet else sys.stdout,
         )
         manifest["invocations"].append(
-            {"started": now(), "ranks": ranks.size, "ended": None, "exit_status": None}
+            {"started": now(), "ranks": ranks.size, "pack": opts.pack, "ended": None, "exit_status": None}
         )
         write_manifest(owner.path, manifest)
         done = sum(1 for e in manifest["instances"].values() if e["status"] == "complete")
@@ -497,6 +497,7 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
         owner.line(
             f"sweep {sw.spec.name!r} ({opts.spec}) into {out}: {len(manifest['instances'])} instances, "
             f"{done} complete, {failed} failed (kept), {len(work)} to run on {ranks.size} rank(s)"
+            + (f", {opts.pack} at once per rank" if opts.pack > 1 else "")
         )
     ranks.listen(owner if owner is not None else (lambda u: None))
     ranks.report(

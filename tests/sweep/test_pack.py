@@ -47,6 +47,7 @@ def test_packed_instances_run_together_and_equal_the_serial_sweep(tmp_path: Path
     assert sorted(ran(log)) == sorted(manifest(serial)["instances"])
     m = manifest(packed)
     assert all(e["status"] == "complete" and e["steps"] == 12 for e in m["instances"].values())
+    assert m["invocations"][-1]["pack"] == 3 and "3 at once per rank" in log
     _assert_same_runs(serial, packed, list(m["instances"]))
     with xr.open_dataset(serial / "sweep.nc") as s, xr.open_dataset(packed / "sweep.nc") as p:
         np.testing.assert_array_equal(s["evaporated_mass"].values, p["evaporated_mass"].values)
