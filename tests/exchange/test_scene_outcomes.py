@@ -88,8 +88,10 @@ def glass():
 
 @pytest.fixture(scope="module")
 def sca_logo():
-    # 3 s: the seeds' texels hold an emission (0.05 of a 0.6 mm particle) ~2 s into the stream
-    return _run("sca_logo", duration=3.0)
+    # 8 s of the 20 s: the first seeds emit ~1.8 s into the stream and every seed has emitted by ~5 s; over
+    # the whole 20 s (docs/scenes.md, 661 s here) the 26 drops then rest on their seeds. Before the seeds
+    # kept their distance from the mirror's rim, drops fell off its edge at 3.7 s.
+    return _run("sca_logo", every=500, duration=8.0)
 
 
 # -- the drop ----------------------------------------------------------------------------------------------
@@ -210,14 +212,14 @@ def test_sca_logo_no_particle_inside_the_mirror_or_outside_the_domain(sca_logo):
 @pytest.mark.xdist_group("sca_logo")
 def test_sca_logo_emits_particles_that_stay_on_the_mirror(sca_logo):
     fin, ini = sca_logo["final"], sca_logo["initial"]
-    assert fin["particles_emitted_total"] > 0
+    m = sca_logo["model"]
+    assert fin["particles_emitted_total"] >= m.surface.seed_count > 0  # as many emissions as seeds at least
     assert fin["particle_count"] > ini["particle_count"]
     assert ini["particle_count"] == 0  # the mirror starts dry, with no liquid, as in the paper
     for c in sca_logo["checks"]:
         assert c["on_plane"] == c["particles"], c  # over the mirror's face, none off its edge
         if c["particles"]:
             assert c["z_max"] < 0.01 + 0.003, c  # on the mirror (top at 10 mm), not splashed off it
-    m = sca_logo["model"]
     q = m.liquid
     assert np.all(q.particle_mass.numpy() <= q.base_mass * (1 + 1e-12))
     assert abs(fin["mass_error"]) < 1e-13 * fin["total_water_mass"], fin["mass_error"]
