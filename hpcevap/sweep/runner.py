@@ -257,16 +257,6 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) < 300 else text[:297] + "..."
 
 
-def run_instance(
-    sweep: Sweep, inst: Instance, out: Path, device: str, action: str, stop_requested: list[int] | None = None
-) -> dict[str, Any]:
-    """Run one instance in this process into DIR/runs/<id>; never raises for the instance's own failure.
-    Returns the manifest update of its end."""
-    from hpcevap.simulation import run_to_end
-
-    return run_to_end(instance_steps(sweep, inst, out, device, action, stop_requested))
-
-
 def instance_steps(
     sweep: Sweep,
     inst: Instance,
@@ -277,7 +267,8 @@ def instance_steps(
     on_simulation: Callable[[Simulation], None] | None = None,
     handle_signals: bool = True,
 ) -> Generator[None, None, dict[str, Any]]:
-    """``run_instance`` as a generator that yields after every step of the instance (``--pack``)."""
+    """Run one instance in this process into DIR/runs/<id>, yielding after every step; never raises for the
+    instance's own failure. Returns the manifest update of its end."""
     from hpcevap.cli import execute_run_steps
     from hpcevap.output.rundir import RunDirectory
 
@@ -378,7 +369,8 @@ def _report_running(ranks: Ranks, iid: str, device: str) -> None:
 
 @dataclass
 class _Slot:
-    """One of the instances a packed rank runs at once: its step generator, CUDA stream and Simulation."""
+    """One of the instances a rank runs at once: its step generator, CUDA stream (packs on a GPU) and
+    Simulation (once its set-up has made it)."""
 
     iid: str
     steps: Generator[None, None, dict[str, Any]]
@@ -386,7 +378,7 @@ class _Slot:
     sims: list[Simulation]
 
 
-def _run_packed(
+def _run_instances(
     sw: Sweep,
     work: list[tuple[str, str]],
     by_id: dict[str, Instance],
@@ -396,50 +388,70 @@ def _run_packed(
     stop_requested: list[int],
     pack: int,
 ) -> None:
-    """Up to ``pack`` instances at once in this process, advanced one step each in turn. On a GPU each has
-    its own CUDA stream, so one instance's step graph runs on the card while the host launches the next
-    one's: several small scenes fill one card from one process, without CUDA MPS. Each instance computes
-    exactly what it computes alone (its own arrays, its own stream, the same launches in the same order);
-    on the CPU the interleaving only changes the order of independent work. A free slot takes the next
-    instance from the shared counter, so the ranks stay dynamically balanced."""
+    """This rank's share of the work list: up to ``pack`` instances at once in this process, advanced one
+    step each in turn, each new one taken from the shared counter when a slot frees (so the ranks stay
+    dynamically balanced). With ``pack`` 1 an instance runs alone and handles SIGTERM/SIGUSR1 itself, as
+    ``hpcevap run`` does. With more, each instance has its own CUDA stream on a GPU, so one instance's step
+    graph runs on the card while the host launches the next one's: several small scenes fill one card from
+    one process, without CUDA MPS. Each computes exactly what it computes alone (its own arrays and stream,
+    the same launches in the same order); on the CPU the interleaving only changes the order of independent
+    work. The pack's signals are this loop's: SIGTERM (``stop_requested``, set by ``sweep``) and SIGUSR1
+    are forwarded to every running instance."""
     import warp as wp
 
-    cuda = wp.get_device(device).is_cuda
+    packed = pack > 1
+    cuda = packed and wp.get_device(device).is_cuda
+    checkpoint_requested: list[int] = []
+    previous = signal.signal(signal.SIGUSR1, lambda s, f: checkpoint_requested.append(s)) if packed else None
     active: list[_Slot] = []
     exhausted = False
     forwarded = False
-    while True:
-        while not exhausted and not stop_requested and len(active) < pack:
-            k = ranks.next_index()
-            if k >= len(work):
-                exhausted = True
-                break
-            iid, action = work[k]
-            _report_running(ranks, iid, device)
-            sims: list[Simulation] = []
-            steps = instance_steps(
-                sw, by_id[iid], out, device, action, stop_requested, sims.append, handle_signals=False
-            )
-            active.append(_Slot(iid, steps, wp.Stream(device) if cuda else None, sims))
-        if not active:
-            return
-        if stop_requested and not forwarded:  # Slurm's SIGTERM: every running instance checkpoints
-            forwarded = True
-            for slot in active:
-                for sim in slot.sims:
-                    sim.notice_signal(signal.SIGTERM)
-        for slot in list(active):
-            try:
-                if slot.stream is None:
-                    next(slot.steps)
-                else:
-                    with wp.ScopedStream(slot.stream, sync_enter=False):
+    try:
+        while True:
+            while not exhausted and not stop_requested and len(active) < pack:
+                k = ranks.next_index()
+                if k >= len(work):
+                    exhausted = True
+                    break
+                iid, action = work[k]
+                _report_running(ranks, iid, device)
+                sims: list[Simulation] = []
+                inst = by_id[iid]
+                steps = instance_steps(
+                    sw, inst, out, device, action, stop_requested, sims.append, handle_signals=not packed
+                )
+                active.append(_Slot(iid, steps, wp.Stream(device) if cuda else None, sims))
+            if not active:
+                return
+            forward = []
+            if stop_requested and not forwarded:  # Slurm's SIGTERM: every running instance checkpoints
+                forwarded = True
+                forward.append(signal.SIGTERM)
+            if checkpoint_requested:
+                forward.append(checkpoint_requested.pop())
+                checkpoint_requested.clear()
+            for signum in forward:
+                for slot in active:
+                    for sim in slot.sims:
+                        sim.notice_signal(signum)
+            for slot in list(active):
+                try:
+                    if slot.stream is None:
                         next(slot.steps)
-            except StopIteration as end:
-                active.remove(slot)
-                if slot.stream is not None:
-                    wp.synchronize_stream(slot.stream)
-                ranks.report(end.value)
+                    else:
+                        with wp.ScopedStream(slot.stream, sync_enter=False):
+                            next(slot.steps)
+                except StopIteration as end:
+                    active.remove(slot)
+                    if slot.stream is not None:
+                        wp.synchronize_stream(slot.stream)
+                    update = end.value
+                    if update["status"] == "interrupted" and "SIGTERM" in (update["reason"] or ""):
+                        stop_requested.append(signal.SIGTERM)  # an instance's own handler caught it
+                    ranks.report(update)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGUSR1, previous)
 
 
 def sweep(opts: Options) -> int:
@@ -517,21 +529,7 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
         ranks.node_barrier()
     by_id = {i.id: i for i in sw.instances}
     ranks.start_counter()
-    if opts.pack > 1:
-        _run_packed(sw, work, by_id, ranks, out, device, stop_requested, opts.pack)
-    while opts.pack == 1 and not stop_requested:
-        k = ranks.next_index()
-        if k >= len(work):
-            break
-        iid, action = work[k]
-        inst = by_id[iid]
-        if stop_requested:  # SIGTERM arrived between instances: this one stays pending
-            break
-        _report_running(ranks, iid, device)
-        update = run_instance(sw, inst, out, device, action, stop_requested)
-        if update["status"] == "interrupted" and "SIGTERM" in (update["reason"] or ""):
-            stop_requested.append(signal.SIGTERM)
-        ranks.report(update)
+    _run_instances(sw, work, by_id, ranks, out, device, stop_requested, opts.pack)
     ranks.finish()
     code = None
     if ranks.is_root:

@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -88,3 +89,31 @@ def manifest(out: Path, name: str = "sweep.json") -> dict:
 def ran(stdout: str) -> list[str]:
     """Instance ids the log says started running."""
     return [line.split(" running ")[1].split()[0] for line in stdout.splitlines() if " running " in line]
+
+
+def signal_when_running(
+    cmd: list[str], out: Path, count: int, signum: int, timeout_s: float = 180.0
+) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Start the sweep ``cmd``, send ``signum`` once ``count`` instances are running and have written their
+    first record, and wait for it to end. Returns the ended process and the ids that were running."""
+
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env()
+    )
+    try:
+        deadline = time.monotonic() + timeout_s
+        running: list[str] = []
+        while time.monotonic() < deadline:
+            m = manifest(out) if (out / "sweep.json").exists() else {"instances": {}}
+            running = [i for i, e in m["instances"].items() if e["status"] == "running"]
+            if len(running) >= count and all((out / "runs" / i / "diagnostics.nc").exists() for i in running):
+                break
+            time.sleep(0.05)
+        else:
+            raise AssertionError(f"the sweep never ran {count} instance(s) at once")
+        proc.send_signal(signum)
+        stdout, stderr = proc.communicate(timeout=TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr), running

@@ -4,15 +4,21 @@ a manifest and checkpoints and the next invocation ends with what an uninterrupt
 from __future__ import annotations
 
 import signal
-import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from hpcevap.cli import main
-from tests.sweep.helpers import PLATE_HUMIDITY, ROOT, env, manifest, ran, run_sweep, sweep_cmd, write_spec
+from tests.sweep.helpers import (
+    PLATE_HUMIDITY,
+    manifest,
+    ran,
+    run_sweep,
+    signal_when_running,
+    sweep_cmd,
+    write_spec,
+)
 
 # Explicit heat conduction among liquid particles with a conductivity of 1e20 W m-1 K-1: the adaptive dt
 # bound drops to ~1e-19 s and the temperatures overflow within the first step (NaN, SimulationDiverged).
@@ -81,24 +87,9 @@ def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> No
     reference = run_sweep(spec, whole)
     assert reference.returncode == 0, reference.stderr
     out = tmp_path / "split"
-    proc = subprocess.Popen(sweep_cmd(spec, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, env=env())  # fmt: skip
-    try:
-        deadline = time.monotonic() + 180
-        first = None
-        while time.monotonic() < deadline:  # wait until the first instance has written a record
-            m = manifest(out) if (out / "sweep.json").exists() else {"instances": {}}
-            running = [i for i, e in m["instances"].items() if e["status"] == "running"]
-            if running and (out / "runs" / running[0] / "diagnostics.nc").exists():
-                first = running[0]
-                break
-            time.sleep(0.05)
-        assert first is not None, "the sweep never started an instance"
-        proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, running = signal_when_running(sweep_cmd(spec, out), out, 1, signal.SIGTERM)
+    first = running[0]
+    stdout, stderr = proc.stdout, proc.stderr
     assert proc.returncode == 75, stdout + stderr
     m = manifest(out)
     assert m["instances"][first]["status"] == "interrupted" and "SIGTERM" in m["instances"][first]["reason"]
@@ -152,10 +143,12 @@ def test_an_instance_whose_process_died_twice_is_recorded_failed(mpi_sweep, tmp_
 def test_sigterm_during_an_instance_set_up_interrupts_it_after_one_step(tmp_path: Path) -> None:
     """A SIGTERM caught while the model is built (before the run loop has its handler) is not lost: the
     instance checkpoints after its first step instead of running to its end past Slurm's time limit."""
-    from hpcevap.sweep.runner import run_instance
+    from hpcevap.simulation import run_to_end
+    from hpcevap.sweep.runner import instance_steps
     from hpcevap.sweep.spec import resolve
 
     sw = resolve(write_spec(tmp_path / "spec.toml", axes=PLATE_HUMIDITY, steps=30))
-    update = run_instance(sw, sw.instances[0], tmp_path / "out", "cpu", "fresh", [int(signal.SIGTERM)])
+    steps = instance_steps(sw, sw.instances[0], tmp_path / "out", "cpu", "fresh", [int(signal.SIGTERM)])
+    update = run_to_end(steps)
     assert update["status"] == "interrupted" and update["exit_status"] == 75 and update["steps"] == 1
     assert (tmp_path / "out" / "runs" / sw.instances[0].id / "checkpoint.h5").is_file()

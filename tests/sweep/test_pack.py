@@ -5,15 +5,21 @@ diagnostics), a diverging instance fails alone, and SIGTERM checkpoints every ru
 from __future__ import annotations
 
 import signal
-import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from hpcevap.cli import main
-from tests.sweep.helpers import PLATE_HUMIDITY, ROOT, env, manifest, ran, run_sweep, sweep_cmd, write_spec
+from tests.sweep.helpers import (
+    PLATE_HUMIDITY,
+    manifest,
+    ran,
+    run_sweep,
+    signal_when_running,
+    sweep_cmd,
+    write_spec,
+)
 from tests.sweep.test_failures import CONDUCTIVITY
 
 
@@ -80,24 +86,8 @@ def test_sigterm_checkpoints_every_packed_instance_and_the_rerun_equals_an_unint
     whole = tmp_path / "whole"
     assert run_sweep(spec, whole).returncode == 0
     out = tmp_path / "split"
-    proc = subprocess.Popen(sweep_cmd(spec, out, "--pack", "2"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env())  # fmt: skip
-    try:
-        deadline = time.monotonic() + 180
-        started = False
-        while time.monotonic() < deadline and not started:  # both instances have written a record
-            m = manifest(out) if (out / "sweep.json").exists() else {"instances": {}}
-            running = [i for i, e in m["instances"].items() if e["status"] == "running"]
-            records = [(out / "runs" / i / "diagnostics.nc").exists() for i in running]
-            started = len(running) == 2 and all(records)
-            time.sleep(0.05)
-        assert started, "the packed sweep never ran both instances"
-        proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 75, stdout + stderr
+    proc, _ = signal_when_running(sweep_cmd(spec, out, "--pack", "2"), out, 2, signal.SIGTERM)
+    assert proc.returncode == 75, proc.stdout + proc.stderr
     m = manifest(out)
     for iid, entry in m["instances"].items():
         if entry["status"] == "complete":  # it may have finished in the step the signal came in
@@ -120,3 +110,16 @@ def test_packs_on_two_mpi_ranks_equal_the_unpacked_mpi_sweep(mpi_sweep, tmp_path
     assert {e["status"] for e in m["instances"].values()} == {"complete"}
     assert {e["rank"] for e in m["instances"].values()} == {0, 1}, "both ranks run a pack"
     _assert_same_runs(reference, out, list(m["instances"]))
+
+
+def test_sigusr1_checkpoints_every_packed_instance_and_the_sweep_goes_on(tmp_path: Path) -> None:
+    """Without the pack's own SIGUSR1 handler the signal's default action killed the sweep."""
+    axes = PLATE_HUMIDITY.replace("[0.1, 0.9]", "[0.5]")
+    spec = write_spec(tmp_path / "spec.toml", axes=axes, steps=30)
+    out = tmp_path / "sweep"
+    proc, running = signal_when_running(sweep_cmd(spec, out, "--pack", "2"), out, 2, signal.SIGUSR1)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    m = manifest(out)
+    assert {e["status"] for e in m["instances"].values()} == {"complete"}
+    for iid in running:
+        assert "SIGUSR1: checkpoint written" in (out / "runs" / iid / "run.log").read_text()
