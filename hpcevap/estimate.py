@@ -219,7 +219,7 @@ def scene_counts(scene: LoadedScene, stop_step: int | None = None, stop_time: fl
         sr = rigid_spacing(scene)
         n_rigid = int(sum(_rigid_area(r, scene) for r in cfg.rigid) / sr**2) + len(cfg.rigid)
         if cfg.liquid is not None:
-            h = cfg.liquid.support_radius_factor * cfg.liquid.particle_spacing_m
+            h = cfg.liquid.support_radius_m
             boundary = n_rigid * layer_count(h, sr)
     texels = 0
     if cfg.surface is not None:
@@ -266,7 +266,7 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
         from hpcevap.liquid.neighbor_list import boundary_cells_bytes, grid_dims, list_bytes_per_slot
 
         lq = cfg.liquid
-        h = lq.support_radius_factor * lq.particle_spacing_m
+        h = lq.support_radius_m
         s_r = rigid_spacing(scene) if cfg.rigid else None
         lists = list_bytes_per_slot(lq.particle_spacing_m, s_r, h)
         liquid_grid = HASH_GRID_CELL_BYTES * math.prod(grid_dims(cfg.domain.size_m, h, GRID_DIM))

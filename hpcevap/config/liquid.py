@@ -109,6 +109,11 @@ class LiquidConfig(Section):
     stop_when_front_reaches_m: float | None = None
     """should_stop() is true once front_position reaches this [m] (needs front_axis)."""
 
+    @property
+    def support_radius_m(self) -> float:
+        """SPH support radius h = support_radius_factor * particle_spacing_m [m]."""
+        return self.support_radius_factor * self.particle_spacing_m
+
     @model_validator(mode="after")
     def _consistent(self) -> LiquidConfig:
         if self.pressure_min_iterations > self.pressure_max_iterations:

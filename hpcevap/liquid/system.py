@@ -98,7 +98,7 @@ class LiquidSystem(System):
         self.cfg = cfg
         dev = self.device
         s = cfg.particle_spacing_m
-        h = cfg.support_radius_factor * s
+        h = cfg.support_radius_m
         self.spacing = s
         self.support_radius = h
         self.list_radius = list_radius(h)

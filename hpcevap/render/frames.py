@@ -194,7 +194,7 @@ def frame_from_checkpoint(run_dir: Path, scene) -> FrameData:
         from hpcevap.liquid.initial import lattice_sum
 
         s = cfg.liquid.particle_spacing_m
-        base = cfg.liquid.rest_density_kg_m3 / lattice_sum(s, cfg.liquid.support_radius_factor * s)
+        base = cfg.liquid.rest_density_kg_m3 / lattice_sum(s, cfg.liquid.support_radius_m)
         active = liq["particle_active"] != 0
         mass = liq["particle_mass"][active].astype(np.float64)
         frame = FrameData(

@@ -55,7 +55,7 @@ def liquid_rest_clearance(scene) -> float:
         return cfg.liquid.wall_clearance_factor * s
     from hpcevap.liquid.initial import rest_clearance
 
-    return rest_clearance(s, cfg.liquid.support_radius_factor * s, cfg.rigid_particle_spacing_m or s)
+    return rest_clearance(s, cfg.liquid.support_radius_m, cfg.rigid_particle_spacing_m or s)
 
 
 def correction_for(rigids: list, mode: int = MODE_DYNAMIC, contact_offset_m: float = 0.0) -> WallCorrection:

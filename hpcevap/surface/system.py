@@ -56,7 +56,7 @@ class SurfaceSystem(System):
         m_max, m0 = max_and_initial_mass(list(cfg.rigid), atlas.body, atlas.area, atlas.uv, scene.directory)
         emitting = {b for b, r in enumerate(cfg.rigid) if r.texture is not None and r.texture.emit_particles}
         self.body_emits = np.array([int(b in emitting) for b in range(len(cfg.rigid))], np.int32)
-        rim = cfg.liquid.support_radius_factor * liquid_spacing if cfg.liquid is not None else 0.0
+        rim = cfg.liquid.support_radius_m if cfg.liquid is not None else 0.0
         self.seeding = build_seeding(atlas, emitting, self.seed_radius, self.seed_offset, cfg.seed, rim)
         seeding = self.seeding
         self.seed_count = len(seeding.x)
@@ -117,7 +117,7 @@ class SurfaceSystem(System):
         from hpcevap.liquid.initial import rest_clearance
 
         s = cfg.liquid.particle_spacing_m
-        return rest_clearance(s, cfg.liquid.support_radius_factor * s, cfg.rigid_particle_spacing_m or s)
+        return rest_clearance(s, cfg.liquid.support_radius_m, cfg.rigid_particle_spacing_m or s)
 
     def step_temperature(self, dt: float) -> None:
         """Eq. 7, rigid particles -> texels (§5.2). Without rigid particles texels keep their rigid's
