@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import xarray as xr
+
+from postprocess.ncfile import CF_CONVENTIONS, netcdf4_bytes, replace_file
 
 ALIGNMENT = (
     "record k is the k-th diagnostics record of each instance (step 0 first; step k*N for a common "
@@ -114,27 +115,6 @@ def _manifest_entries(sweep_dir: Path) -> tuple[dict[str, dict[str, Any]], list[
     return entries, names, spec
 
 
-def _write_atomic(ds: xr.Dataset, target: Path) -> None:
-    """Build the file in memory and replace ``target`` with plain writes, fsync and rename: HDF5 that meets
-    a full disk while writing its own file can crash the process (h5py issue 914), an OSError here cannot.
-    The same steps as hpcevap.output.atomic.write_bytes, written out here because postprocess imports
-    nothing of hpcevap (its package import loads Warp)."""
-    data = memoryview(ds.to_netcdf(engine="netcdf4"))
-    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
-        try:
-            while data:
-                data = data[os.write(fd, data) :]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, target)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def collect(sweep_dir: Path) -> xr.Dataset:
     """The aggregate dataset of the complete instances under ``sweep_dir/runs`` (not written)."""
     sweep_dir = Path(sweep_dir)
@@ -197,7 +177,7 @@ def collect(sweep_dir: Path) -> xr.Dataset:
         {"long_name": "device the instance ran on"},
     )
     attrs = {
-        "Conventions": "CF-1.10",
+        "Conventions": CF_CONVENTIONS,
         "title": f"hpcevap sweep {spec_name or runs[0].attrs.get('sweep_name', '')}",
         "sweep_name": spec_name or runs[0].attrs.get("sweep_name", ""),
         "scene_name": runs[0].attrs.get("scene_name", ""),
@@ -215,7 +195,7 @@ def aggregate(sweep_dir: Path) -> Path:
     """Write ``sweep_dir/sweep.nc`` atomically; returns its path."""
     sweep_dir = Path(sweep_dir)
     target = sweep_dir / "sweep.nc"
-    _write_atomic(collect(sweep_dir), target)
+    replace_file(target, netcdf4_bytes(collect(sweep_dir)))
     return target
 
 

@@ -1,4 +1,4 @@
-"""CF-1.10 NetCDF time series of the diagnostics (``diagnostics.nc``) and field snapshots (``fields.nc``)."""
+"""CF NetCDF time series of the diagnostics (``diagnostics.nc``) and field snapshots (``fields.nc``)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import xarray as xr
 
 from hpcevap import __version__
 from hpcevap.output.atomic import write_bytes
+from postprocess.ncfile import CF_CONVENTIONS, netcdf4_bytes
 
-CF_CONVENTIONS = "CF-1.10"
 TIME_UNITS = "seconds since 2000-01-01 00:00:00"
 """Simulated time as a CF time coordinate; the reference date is arbitrary (the run starts at it)."""
 
@@ -65,4 +65,4 @@ def write_dataset(ds: xr.Dataset, path: Path) -> None:
         if ds[name].dtype.kind == "f":
             encoding[name] = {"_FillValue": None}
     # built in memory, written by write_bytes: netCDF/HDF5 never meet a full disk themselves (see atomic.py)
-    write_bytes(Path(path), ds.to_netcdf(engine="netcdf4", encoding=encoding))
+    write_bytes(Path(path), netcdf4_bytes(ds, encoding))

@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from tests.foundation.test_ncfile import assert_netcdf_c_appends
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = ROOT / "configs" / "scenes" / "humid_box.toml"
 SMALL = ["--set", "air.cell_size_m=0.05"]  # 10^3 cells: the loop, not the physics, is under test here
@@ -181,11 +183,13 @@ def test_coupled_scene_writes_fields_and_texture_images(tmp_path: Path) -> None:
         cmd += ["--set", s]
     proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    fields = xr.open_dataset(out / "fields.nc", decode_times=False)
-    assert {"cell_evaporated", "vapor_density"} <= set(fields.data_vars) and fields.sizes["time"] == 4
-    assert fields["cell_evaporated"].values[-1].sum() > 0.0  # the drop evaporates into the cells
+    with xr.open_dataset(out / "fields.nc", decode_times=False) as fields:
+        assert {"cell_evaporated", "vapor_density"} <= set(fields.data_vars) and fields.sizes["time"] == 4
+        assert fields["cell_evaporated"].values[-1].sum() > 0.0  # the drop evaporates into the cells
     images = list((out / "images").iterdir())
     assert images and all(p.suffix == ".png" for p in images)  # the plate's water-mass texture
+    for name in ("diagnostics.nc", "fields.nc"):  # a user's script may add to them with netCDF-C
+        assert_netcdf_c_appends(out / name)
 
 
 def test_only_rank_0_talks(tmp_path: Path) -> None:

@@ -181,9 +181,9 @@ def test_a_full_disk_mid_run_ends_with_one_line_and_an_intact_checkpoint(
     tmp_path: Path, monkeypatch, capsys
 ) -> None:
     """Fault injection below the atomic writer: the third checkpoint meets ENOSPC half-way."""
-    import hpcevap.output.atomic as atomic
+    import postprocess.ncfile as ncfile  # the one module that writes to the disk
 
-    real = atomic._write_all
+    real = ncfile._write_all
     seen = {"checkpoint": 0}
 
     def full_disk(fd: int, data: memoryview) -> None:
@@ -195,7 +195,7 @@ def test_a_full_disk_mid_run_ends_with_one_line_and_an_intact_checkpoint(
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd, data)
 
-    monkeypatch.setattr(atomic, "_write_all", full_disk)
+    monkeypatch.setattr(ncfile, "_write_all", full_disk)
     out = tmp_path / "run"
     code = _run(out, "--steps", "20", "--set", "output.checkpoint_every_steps=2")
     err = capsys.readouterr().err
@@ -206,7 +206,7 @@ def test_a_full_disk_mid_run_ends_with_one_line_and_an_intact_checkpoint(
     assert _status(out) == "failed"
     assert read_checkpoint(out / "checkpoint.h5").step == 4  # the last good one, verified
     _no_temporaries(out)
-    monkeypatch.setattr(atomic, "_write_all", real)
+    monkeypatch.setattr(ncfile, "_write_all", real)
     assert _run(out, "--steps", "8", "--resume") == 0 and _status(out) == "complete"
 
 
@@ -381,7 +381,7 @@ def test_temporaries_of_dead_runs_are_removed_at_start(tmp_path: Path) -> None:
 
 def test_texture_pictures_are_replaced_atomically(tmp_path: Path, monkeypatch) -> None:
     """A picture whose write fails keeps the previous one whole (feddaee wrote PNGs in place)."""
-    import hpcevap.output.atomic as atomic
+    import postprocess.ncfile as ncfile  # the one module that writes to the disk
     from hpcevap.errors import OutputWriteError
     from hpcevap.surface.images import write_grey_png
 
@@ -393,7 +393,7 @@ def test_texture_pictures_are_replaced_atomically(tmp_path: Path, monkeypatch) -
         os.write(fd, data[: len(data) // 2])
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(atomic, "_write_all", full_disk)
+    monkeypatch.setattr(ncfile, "_write_all", full_disk)
     with pytest.raises(OutputWriteError, match="ENOSPC"):
         write_grey_png(np.ones((8, 8)), path)
     assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == [path.name]

@@ -11,6 +11,7 @@ import numpy as np
 import xarray as xr
 
 from postprocess.aggregate import SUMMARIES, aggregate, summarise, unstacked
+from tests.foundation.test_ncfile import assert_netcdf_c_appends
 from tests.sweep.helpers import ROOT, env, manifest
 
 
@@ -58,6 +59,7 @@ def test_sweep_nc_holds_the_instances_totals(mpi_sweep, tmp_path: Path) -> None:
     with xr.open_dataset(again / "sweep.nc") as b:
         xr.testing.assert_identical(ds.drop_vars([]), b.load())
     assert aggregate(again) == again / "sweep.nc"
+    assert_netcdf_c_appends(again / "sweep.nc")
 
 
 def test_postprocess_imports_from_outside_the_repository_without_the_solver(tmp_path: Path) -> None:
