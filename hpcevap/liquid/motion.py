@@ -41,6 +41,28 @@ def move_kernel(
     particle_x[i] = particle_x[i] + dt * v
 
 
+MOTION_EXTREMA_SIZE = 3
+"""``motion_extrema_kernel``'s output: max |v|^2 [m2 s-2], max |a|^2 [m2 s-4], 1 if any particle is active."""
+
+
+@wp.kernel
+def motion_extrema_kernel(
+    particle_active: wp.array(dtype=wp.int32),
+    particle_v: wp.array(dtype=wp.vec3),
+    particle_accel: wp.array(dtype=wp.vec3),
+    particle_pressure_accel: wp.array(dtype=wp.vec3),
+    extrema: wp.array(dtype=float),
+):
+    """The adaptive dt's inputs reduced on the device (a host read of 12 bytes, not of three particle
+    arrays); ``extrema`` is zeroed before. a is the whole acceleration the next move applies."""
+    i = wp.tid()
+    if particle_active[i] == 0:
+        return
+    wp.atomic_max(extrema, 0, wp.length_sq(particle_v[i]))
+    wp.atomic_max(extrema, 1, wp.length_sq(particle_accel[i] + particle_pressure_accel[i]))
+    wp.atomic_max(extrema, 2, 1.0)
+
+
 @wp.kernel
 def rigid_volume_kernel(
     rigid_psi: wp.array(dtype=float), params: SphParams, rigid_volume: wp.array(dtype=float)

@@ -11,6 +11,7 @@ One step, in Algorithm 1 order:
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,7 +27,7 @@ from hpcevap.liquid.boundary_akinci2012 import boundary_psi_kernel, layered_boun
 from hpcevap.liquid.boundary_safeguard import safeguard_kernel
 from hpcevap.liquid.initial import initial_particles, lattice_sum
 from hpcevap.liquid.kernels import SphParams
-from hpcevap.liquid.motion import move_kernel, rigid_volume_kernel
+from hpcevap.liquid.motion import MOTION_EXTREMA_SIZE, motion_extrema_kernel, move_kernel, rigid_volume_kernel
 from hpcevap.liquid.neighbor_list import (
     OVERFLOWS,
     SEARCHES,
@@ -143,6 +144,7 @@ class LiquidSystem(System):
         self.solver_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=dev)
         self.solver_error = wp.zeros(pcisph.SOLVER_ERROR_SIZE, dtype=float, device=dev)
         self.solver_not_done = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.motion_extrema = wp.zeros(MOTION_EXTREMA_SIZE, dtype=float, device=dev)
         self.pressure_dt = wp.array(np.array([np.inf]), dtype=wp.float64, device=dev)
         """the pressure solver's dt bound [s] (``_pressure_dt_bound``), state"""
         self.last_dt = np.inf
@@ -396,15 +398,21 @@ class LiquidSystem(System):
         particle yet (a dry mirror whose texels will emit) the same bounds hold for a particle at rest:
         particles can appear in any step before the next evaluation, and the first ones emitted at the
         scene's 5 ms dt into a dry sca_logo mirror were thrown 45 mm up by their own pressure."""
-        act = self._active_host()
         h, s, cfg = self.support_radius, self.spacing, self.cfg
         bounds = [0.1 * self.liquid_density * self.liquid_heat_capacity * h * h / self.liquid_conductivity]
         vmax, amax = self.velocity_floor, self.accel_floor
-        if act.any():
-            v = self.particle_v.numpy()[act]
-            a = (self.particle_accel.numpy() + self.particle_pressure_accel.numpy())[act]
-            vmax = max(float(np.sqrt((v * v).sum(1).max())), vmax)
-            amax = max(float(np.sqrt((a * a).sum(1).max())), amax)
+        self.motion_extrema.zero_()
+        self.launcher.launch(
+            "liquid.dt_bound",
+            motion_extrema_kernel,
+            self.capacity,
+            [self.particle_active, self.particle_v, self.particle_accel, self.particle_pressure_accel],
+            [self.motion_extrema],
+        )
+        v2max, a2max, any_active = (float(x) for x in self.motion_extrema.numpy())
+        if any_active:
+            vmax = max(math.sqrt(v2max), vmax)
+            amax = max(math.sqrt(a2max), amax)
         if vmax > 0:
             bounds.append(cfg.cfl_factor * s / vmax)
         if amax > 0:

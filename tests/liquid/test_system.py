@@ -10,6 +10,8 @@ import warp as wp
 from hpcevap.constants import GRAVITY
 from tests.liquid.conftest import build
 
+DEVICES = [d.alias for d in wp.get_devices()]
+
 
 def test_phases_and_launches_in_algorithm_order():
     _, launcher, _, liq = build("hydrostatic")
@@ -83,6 +85,29 @@ def test_checkpoint_arrays_and_stability_bound():
     dt = liq.max_stable_dt()
     # the column is at rest: the bound is the force limit 0.25 sqrt(h / g) ~ 8 ms or below, never zero
     assert 1.0e-4 < dt < 0.25 * np.sqrt(liq.support_radius / 9.0) * 1.01
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_the_dt_bound_reduces_the_active_particles_motion_on_the_device(device):
+    """max |v| and max |a| (the CFL and force bounds' inputs) are reduced by a kernel, not read to the host:
+    they equal NumPy's over the active particles; an inactive slot's motion does not count."""
+    _, _, _, liq = build("dam_break", device=device)
+    rng = np.random.default_rng(3)
+    n, cap = liq.initial_count, liq.capacity
+    v = rng.normal(0.0, 0.3, (cap, 3)).astype(np.float32)
+    a = rng.normal(0.0, 20.0, (cap, 3)).astype(np.float32)
+    pa = rng.normal(0.0, 20.0, (cap, 3)).astype(np.float32)
+    v[n] = a[n] = 1.0e6  # a free slot (parked): ignored
+    for arr, values in ((liq.particle_v, v), (liq.particle_accel, a), (liq.particle_pressure_accel, pa)):
+        arr.assign(values)
+    liq.max_stable_dt()
+    v2, a2, any_active = liq.motion_extrema.numpy()
+    # float32 squares summed in the same order on both sides: equal to a few ulp
+    np.testing.assert_allclose(v2, (v[:n] ** 2).sum(1).max(), rtol=1e-6)
+    np.testing.assert_allclose(a2, ((a[:n] + pa[:n]) ** 2).sum(1).max(), rtol=1e-6)
+    assert any_active == 1.0
+    cfl = liq.cfg.cfl_factor * liq.spacing / np.sqrt((v[:n] ** 2).sum(1).max())
+    assert liq.max_stable_dt() <= cfl * (1 + 1e-6)
 
 
 @pytest.mark.parametrize("spacing", [0.005, 0.004])
