@@ -32,7 +32,7 @@ from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
 from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES, WATER_RESERVOIRS
 from hpcevap.progress import Progress
-from hpcevap.schedules import IterationInterval
+from hpcevap.schedules import IterationInterval, WallTimeInterval
 from hpcevap.system import System
 
 _SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
@@ -106,6 +106,7 @@ class Simulation:
         self.last_condensed = 0.0
         self.records: list[dict[str, float]] = []
         self.diagnostics_schedule = IterationInterval(cfg.output.diagnostics_every_steps)
+        self.diagnostics_write_schedule = WallTimeInterval(cfg.output.diagnostics_write_every_s)
         self.checkpoint_schedule = IterationInterval(cfg.output.checkpoint_every_steps)
         self.nan_schedule = IterationInterval(cfg.output.nan_check_every_steps)
         self.monitors = PhysicalBounds(model, self._log)
@@ -389,7 +390,8 @@ class Simulation:
                 self.check_finite(rec)
             if self.diagnostics_schedule(self.step_count, self.time):
                 self.check_finite(self.record())
-                self.write_diagnostics("running")
+                if self.diagnostics_write_schedule(self.step_count, self.time):
+                    self.write_diagnostics("running")
                 reason = self._should_stop_early()
             if self.fields is not None and self.fields_schedule(self.step_count, self.time):
                 self.fields.snapshot(self.step_count, self.time)
@@ -397,6 +399,7 @@ class Simulation:
                 self.frames.snapshot(self.step_count, self.time)
             if self.checkpoint_schedule(self.step_count, self.time):
                 self.checkpoint()
+                self.write_diagnostics("running")  # the file holds at least the checkpoint's records
             if self._signal is not None:
                 signum, self._signal = self._signal, None
                 self.record(scheduled=False)

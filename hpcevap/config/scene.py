@@ -8,7 +8,15 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from hpcevap.config.air import AirConfig
-from hpcevap.config.base import DT_MAX_S, NonNegativeInt, PositiveFloat, PositiveInt, Section, Vec3
+from hpcevap.config.base import (
+    DT_MAX_S,
+    NonNegativeFloat,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+    Section,
+    Vec3,
+)
 from hpcevap.config.exchange import ExchangeConfig
 from hpcevap.config.geometry import Rigid
 from hpcevap.config.liquid import LiquidConfig
@@ -49,6 +57,11 @@ class TimeConfig(Section):
 
 class OutputConfig(Section):
     diagnostics_every_steps: PositiveInt = 10
+    diagnostics_write_every_s: NonNegativeFloat = 10.0
+    """Wall-clock seconds between rewrites of diagnostics.nc; 0 = with every record. Records are taken every
+    diagnostics_every_steps regardless and kept in the checkpoint; the file is also written at the first
+    record, with every checkpoint, on a signal, a failure and at the end (a rewrite costs ~35 ms at 2000
+    records, more than a GPU step)."""
     checkpoint_every_steps: NonNegativeInt = 0
     """0 = only at the end and on SIGTERM/SIGUSR1."""
     fields_every_steps: NonNegativeInt = 0

@@ -58,6 +58,49 @@ def test_no_system_is_built_that_the_scene_lacks(tmp_path: Path) -> None:
     )
 
 
+@pytest.mark.parametrize("every_s", [0.0, 1.0e6])
+def test_diagnostics_rewrites_follow_the_wall_clock_and_the_file_ends_the_same(
+    tmp_path: Path, monkeypatch, every_s: float
+) -> None:
+    """``output.diagnostics_write_every_s``: 0 rewrites diagnostics.nc at every record; a long interval only
+    at the first record, with each checkpoint and at the end. The finished file is the same."""
+    import hpcevap.simulation as simulation
+
+    written: list[int] = []
+    real = simulation.write_dataset
+
+    def counting(ds, path):
+        written.append(ds.sizes["time"])
+        real(ds, path)
+
+    monkeypatch.setattr(simulation, "write_dataset", counting)
+    model = _model(
+        tmp_path, (f"output.diagnostics_write_every_s={every_s}", "output.checkpoint_every_steps=20")
+    )
+    out = tmp_path / f"run-{every_s}"
+    Simulation(model, out).run()
+    if every_s == 0.0:
+        assert written == [
+            1,
+            2,
+            3,
+            4,
+            5,
+            5,
+            6,
+            7,
+            8,
+            9,
+            9,
+            9,
+        ]  # each record, again at each checkpoint, the end
+    else:
+        assert written == [1, 5, 9, 9]  # the first record, the checkpoints at steps 20 and 40, the end
+    with xr.open_dataset(out / "diagnostics.nc", decode_times=False) as ds:
+        assert ds.sizes["time"] == 9 and ds.attrs["status"] == "complete"
+        np.testing.assert_array_equal(ds["step"].values, np.arange(0, 41, 5))
+
+
 def test_diagnostics_file_has_the_contract(tmp_path: Path) -> None:
     model = _model(tmp_path)
     out = tmp_path / "run"
