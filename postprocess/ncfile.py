@@ -81,8 +81,8 @@ def netcdf4_bytes(ds: xr.Dataset, encoding: Mapping[str, Mapping[str, Any]] | No
     in memory, with the root tracking creation order: dimensions first in their ``_Netcdf4Dimid`` order,
     then the variables and the global attributes in ``ds``'s order, each dataset copied whole (data,
     chunking, filters, fill value, attributes with their exact HDF5 types) and its dimension scales
-    attached again. The rebuilt file is also smaller:
-    netCDF-C pads in-memory files to a multiple of 64 KiB (netcdf4-python issue 971).
+    attached again. The rebuilt file is also smaller: netCDF-C pads in-memory files to a multiple of
+    64 KiB (netcdf4-python issue 971).
     """
     data = bytes(ds.to_netcdf(engine="netcdf4", encoding=dict(encoding or {})))
     with h5py.File(io.BytesIO(data), "r") as src:

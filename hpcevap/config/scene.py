@@ -60,8 +60,8 @@ class OutputConfig(Section):
     diagnostics_write_every_s: NonNegativeFloat = 10.0
     """Wall-clock seconds between rewrites of diagnostics.nc; 0 = with every record. Records are taken every
     diagnostics_every_steps regardless and kept in the checkpoint; the file is also written at the first
-    record, with every checkpoint, on a signal, a failure and at the end (a rewrite costs ~35 ms at 2000
-    records, more than a GPU step)."""
+    record, with every checkpoint, on a signal, a failure and at the end (a rewrite of 2000 records takes
+    ~100 ms, more than ten GPU steps of the drop)."""
     checkpoint_every_steps: NonNegativeInt = 0
     """0 = only at the end and on SIGTERM/SIGUSR1."""
     fields_every_steps: NonNegativeInt = 0
