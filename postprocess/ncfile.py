@@ -92,25 +92,25 @@ def netcdf4_bytes(ds: xr.Dataset, encoding: Mapping[str, Mapping[str, Any]] | No
 
 
 def _creation_ordered(src: h5py.File, variables: list[str], attributes: list[str]) -> bytes:
-    names = list(src.keys())
-    if not all(isinstance(src[n], h5py.Dataset) for n in names):
+    sources = {name: src[name] for name in src}  # each object opened once (h5py lookups dominate otherwise)
+    if not all(isinstance(obj, h5py.Dataset) for obj in sources.values()):
         raise NotImplementedError("netcdf4_bytes: a dataset with groups")  # xarray writes none here
     dims = [
         n
-        for n in names
-        if src[n].attrs.get("CLASS") == b"DIMENSION_SCALE" and "_Netcdf4Dimid" in src[n].attrs
+        for n, obj in sources.items()
+        if obj.attrs.get("CLASS") == b"DIMENSION_SCALE" and "_Netcdf4Dimid" in obj.attrs
     ]
-    dims.sort(key=lambda n: int(src[n].attrs["_Netcdf4Dimid"]))
-    rest = [n for n in variables if n in names and n not in dims]
-    rest += sorted(set(names) - set(dims) - set(rest))
+    dims.sort(key=lambda n: int(sources[n].attrs["_Netcdf4Dimid"]))
+    rest = [n for n in variables if n in sources and n not in dims]
+    rest += sorted(set(sources) - set(dims) - set(rest))
     out = io.BytesIO()
     with h5py.File(out, "w", track_order=True, libver=("earliest", "v110")) as dst:
-        for name in dims + rest:
-            _copy_dataset(src[name], dst, name)
+        made = {name: _copy_dataset(sources[name], dst, name) for name in dims + rest}
+        by_path = {obj.name: made[name] for name, obj in sources.items()}
         for name in rest + dims:
-            for axis, refs in enumerate(src[name].attrs.get("DIMENSION_LIST", ())):
+            for axis, refs in enumerate(sources[name].attrs.get("DIMENSION_LIST", ())):
                 for ref in refs:
-                    dst[name].dims[axis].attach_scale(dst[src[ref].name])
+                    made[name].dims[axis].attach_scale(by_path[src[ref].name])
         present: list[bytes] = []
         h5py.h5a.iterate(src.id, lambda attr, *_: present.append(attr))
         wanted = [b"_NCProperties", *(a.encode() for a in attributes)]
@@ -123,22 +123,24 @@ DIMENSION_SCALE_ATTRIBUTES = (b"DIMENSION_LIST", b"REFERENCE_LIST")
 """Object references into the source file: made again by ``attach_scale`` in the new one."""
 
 
-def _copy_dataset(source: h5py.Dataset, dst: h5py.File, name: str) -> None:
+def _copy_dataset(source: h5py.Dataset, dst: h5py.File, name: str) -> h5py.Dataset:
     """A dataset made anew with the source's type, shape, maximum shape and creation properties (chunks,
     filters, fill value), its data and its attributes in their order. Not ``H5Ocopy``: between files it
     leaves a variable-length fill value pointing into the source's global heap (netCDF's string
     variables; HDF5 2.2 then cannot read the copy's creation properties)."""
-    made = h5py.h5d.create(dst.id, name.encode(), source.id.get_type(), source.id.get_space(),
-                           dcpl=source.id.get_create_plist())  # fmt: skip
+    dcpl = source.id.get_create_plist()
+    space = source.id.get_space()
+    made = h5py.Dataset(h5py.h5d.create(dst.id, name.encode(), source.id.get_type(), space, dcpl=dcpl))
     if source.size:
-        h5py.Dataset(made)[...] = source[...]
+        made[...] = source[...]
     order: list[bytes] = []
-    tracked = source.id.get_create_plist().get_attr_creation_order() & h5py.h5p.CRT_ORDER_TRACKED
+    tracked = dcpl.get_attr_creation_order() & h5py.h5p.CRT_ORDER_TRACKED
     index = h5py.h5.INDEX_CRT_ORDER if tracked else h5py.h5.INDEX_NAME
     h5py.h5a.iterate(source.id, lambda attr, *_: order.append(attr), index_type=index)
     for attr in order:
         if attr not in DIMENSION_SCALE_ATTRIBUTES:
-            _copy_attribute(source.id, made, attr)
+            _copy_attribute(source.id, made.id, attr)
+    return made
 
 
 def _copy_attribute(src_id: h5py.h5o.ObjectID, dst_id: h5py.h5o.ObjectID, name: bytes) -> None:
