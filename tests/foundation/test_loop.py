@@ -194,7 +194,9 @@ def test_sigterm_writes_checkpoint_and_stops(tmp_path: Path) -> None:
 
 
 def test_wall_time_limit_checkpoints_and_resumes(tmp_path: Path) -> None:
-    model = _model(tmp_path, ("time.wall_time_limit_s=0.2", "time.steps=10000000"))
+    # 1 s: the limit counts from the start, the first record and its write included (~0.1-0.3 s when the
+    # suite loads both cores), and the steps after it take 10 ms each
+    model = _model(tmp_path, ("time.wall_time_limit_s=1.0", "time.steps=10000000"))
     toy = model.extra[0]
     original = toy.step
 
@@ -207,7 +209,7 @@ def test_wall_time_limit_checkpoints_and_resumes(tmp_path: Path) -> None:
     result = Simulation(model, tmp_path / "wall").run()
     assert result.status == "interrupted" and "wall-time" in result.reason
     assert 5 <= result.step < 1000
-    again = _model(tmp_path, ("time.wall_time_limit_s=0.2", "time.steps=10000000"))
+    again = _model(tmp_path, ("time.wall_time_limit_s=1.0", "time.steps=10000000"))
     sim = Simulation(again, tmp_path / "wall", stop_step=result.step + 3)
     sim.resume()
     assert sim.run().status == "complete" and sim.step_count == result.step + 3
