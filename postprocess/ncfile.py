@@ -81,20 +81,22 @@ def netcdf4_bytes(ds: xr.Dataset, encoding: Mapping[str, Mapping[str, Any]] | No
     in memory, with the root tracking creation order: dimensions first in their ``_Netcdf4Dimid`` order,
     then the variables and the global attributes in ``ds``'s order, each dataset copied whole (data,
     chunking, filters, fill value, attributes with their exact HDF5 types) and its dimension scales
-    attached again. The rebuilt file is also smaller: netCDF-C pads in-memory files to a multiple of
-    64 KiB (netcdf4-python issue 971).
+    attached again; a root with groups or named types is left as netCDF-C built it. The rebuilt file is
+    also smaller: netCDF-C pads in-memory files to a multiple of 64 KiB (netcdf4-python issue 971).
     """
     data = bytes(ds.to_netcdf(engine="netcdf4", encoding=dict(encoding or {})))
     with h5py.File(io.BytesIO(data), "r") as src:
         if h5py.h5g.open(src.id, b"/").get_create_plist().get_link_creation_order():
             return data  # a netCDF-C without the bug
+        if not all(isinstance(obj, h5py.Dataset) for obj in src.values()):
+            # a root holding groups or named (enum) types, which an xarray Dataset without encoded enums
+            # never writes: kept as netCDF-C built it (every reader opens it; netCDF-C only read-only)
+            return data
         return _creation_ordered(src, list(ds.variables), list(ds.attrs))
 
 
 def _creation_ordered(src: h5py.File, variables: list[str], attributes: list[str]) -> bytes:
     sources = {name: src[name] for name in src}  # each object opened once (h5py lookups dominate otherwise)
-    if not all(isinstance(obj, h5py.Dataset) for obj in sources.values()):
-        raise NotImplementedError("netcdf4_bytes: a dataset with groups")  # xarray writes none here
     dims = [
         n
         for n, obj in sources.items()
