@@ -43,7 +43,7 @@ from hpcevap.constants import R_WATER_VAPOR
 from hpcevap.errors import PhysicalBoundError, UserInputError
 from hpcevap.geometry.shapes_device import RigidShape, rigid_sdf
 from hpcevap.liquid.system import SAFEGUARD_CLEARANCE
-from hpcevap.output.variables import MONITOR_VARIABLES
+from hpcevap.output.variables import MONITOR_VARIABLES, ON_BOX_FRACTION
 from hpcevap.thermo import (
     FORMULA_ID,
     FORMULA_TEMPERATURE_RANGE_K,
@@ -73,15 +73,6 @@ upwards, then 6-93 % (stability map, which found under 0.1 % at a quarter of a f
 stable); hydrostatic at 4x and 8x dt 10-60 %. A particle resting on the domain floor is put back every step:
 the shipped drop_plate's 5 splashed particles of 485 give 1.03 %, so the bound is the same 5 % as
 ``ON_BOX_FRACTION``."""
-
-ON_BOX_FRACTION = 0.05
-"""Share of the active liquid particles on the domain box above which the run stops (exit 3). Measured at
-the test resolutions (docs/run-safety.md, "Physical-bound monitors"): 0 particles on the box at every record
-of hydrostatic and drop_notex with the adaptive dt over 200 steps; with time.adaptive = false above the stable
-step, 3 % of hydrostatic's liquid at 8x dt and 9 % at 4x dt within the first steps of the explosion, then
-50-70 % by step 10. A splash that leaves a plate is not an explosion: the shipped drop_plate (485 particles,
-2 s) has 5 particles (1.03 %) that flew off its 16 mm plate lying on the domain floor at 0.96 s. 5 % stops
-the exploding runs within ~10 steps and lets such splashes be soft breaches (logged, counted)."""
 
 NEGATIVE_MASS_TOLERANCE = 1.0e-9
 """A water mass counts as negative below -this times its array's scale (a cell's saturation vapour at 20 degC

@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 import warp as wp
+import xarray as xr
 
 from hpcevap.launch import KernelLauncher
 
@@ -57,8 +58,8 @@ class System(ABC):
         """Zero the counts that ``diagnostics`` reports "since the last record" (after a scheduled record)."""
         return None  # noqa: B027 - a hook: most systems count nothing per record
 
-    def fields(self) -> dict[str, np.ndarray] | None:
-        """Gridded snapshots for fields.nc, or None."""
+    def fields(self) -> xr.Dataset | None:
+        """Gridded snapshots for fields.nc on the air grid's (x, y, z) coordinates, or None."""
         return None
 
     # -- checkpoint ----------------------------------------------------------------------------------------

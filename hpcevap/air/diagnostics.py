@@ -31,13 +31,9 @@ def _cell_speed_sum(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
 class AirDiagnosticsMixin:
     """Mixed into AirSystem; reads its arrays only."""
 
+    # vapor_mass, boundary_water_inflow and mean_air_temperature, which diagnostics() also returns, have
+    # their metadata in output.variables.BUDGET_VARIABLES
     variables: ClassVar[dict[str, dict[str, str]]] = {
-        "boundary_water_inflow": {"units": "kg", "long_name": "cumulative net vapour in through open faces"},
-        "mean_air_temperature": {
-            "units": "K",
-            "long_name": "mean temperature of air cells",
-            "standard_name": "air_temperature",
-        },
         "max_air_speed": {
             "units": "m s-1",
             "long_name": "largest cell-centred air speed",
@@ -58,7 +54,6 @@ class AirDiagnosticsMixin:
             "long_name": "max over air cells of |div u| dt after projection (volume fraction "
             "created or destroyed per step)",
         },
-        "vapor_mass": {"units": "kg", "long_name": "water vapour in the air cells"},
         "advection_substeps": {"units": "1", "long_name": "scalar advection sub-steps of the last step"},
         "advection_courant": {
             "units": "1",
@@ -166,11 +161,19 @@ class AirDiagnosticsMixin:
                     "standard_name": "mass_concentration_of_water_vapor_in_air",
                 },
             ),
-            "air_temperature": (dims, a["T"], {"units": "K", "standard_name": "air_temperature"}),
+            "air_temperature": (
+                dims,
+                a["T"],
+                {"units": "K", "long_name": "air cell temperature", "standard_name": "air_temperature"},
+            ),
             "relative_humidity": (
                 dims,
                 self._relative_humidity(a),
-                {"units": "1", "standard_name": "relative_humidity"},
+                {
+                    "units": "1",
+                    "long_name": "relative humidity rho_v / rho_sat(T)",
+                    "standard_name": "relative_humidity",
+                },
             ),
             "cell_flag": (dims, a["flag"], {"units": "1", "long_name": "0 air, 1 solid, 2 liquid"}),
         }

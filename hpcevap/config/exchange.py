@@ -28,7 +28,8 @@ class ExchangeConfig(Section):
     its linearised vapour exchange, so a large dt cannot push a cell far past saturation (phase 1 of
     Algorithm 2 only; the balance factors of phase 2 are unchanged)."""
     heat_length_m: PositiveFloat | None = None
-    """Conduction length of the air side of the particle-cell interface; default half a cell edge."""
+    """Fixed conduction length of the air side of the particle-cell interface. Default: the distance to
+    the paired cells' weighted centre (``exchange.heat.air_path_length``)."""
 
     # Dynamic particle adjustment (§6.4, Winchenbach et al. 2017).
     merge: bool = True

@@ -30,7 +30,7 @@ so every paired cell centre is at least h / 2 from x_s along some axis; y_s come
 on opposite sides of a sheet one cell thin. The former fixed l_air = h / 2 was that minimum, so it gave up
 to 3x the heat where the paired cell centre is 1.5 h away (a surfel whose trilinear stencil holds no air
 and pairs one cell further out, hpcevap.exchange.neighbors). h / 4 only guards particles coarser than the
-cells. Config ``heat_length_m`` (when set) replaces l_air by a fixed length, as before.
+cells. Config ``heat_length_m`` (when set) replaces l_air by a fixed length.
 
 The sign: as printed, Eq. 14 gives dT_i/dtau ~ (T_i - T_c), which heats a particle that is already hotter
 than the air (and Eq. 15 likewise for cells); heat flows from hot to cold, so the particle gains

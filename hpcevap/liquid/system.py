@@ -61,9 +61,9 @@ class LiquidSystem(System):
         "liquid.pressure",
         "liquid.area",
     )
+    # particle_count, mean_liquid_temperature, boundary_corrections and the pressure iteration tallies have
+    # their metadata in output.variables.BUDGET_VARIABLES
     variables: ClassVar[dict[str, dict[str, str]]] = {
-        "particle_count": {"units": "1", "long_name": "active liquid particles"},
-        "mean_liquid_temperature": {"units": "K", "long_name": "mass-weighted mean liquid temperature"},
         "max_density_error": {
             "units": "1",
             "long_name": "max compression (rho - rho0) / rho0, last PCISPH iteration",

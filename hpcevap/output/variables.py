@@ -24,7 +24,7 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
         "units": "kg s-1",
         "long_name": "mean rate of condensation out of the air since the previous record",
     },
-    "particle_count": {"units": "1", "long_name": "number of liquid particles"},
+    "particle_count": {"units": "1", "long_name": "number of active liquid particles"},
     "mean_air_temperature": {
         "units": "K",
         "long_name": "mean temperature of the air cells",
@@ -59,6 +59,15 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
 WATER_RESERVOIRS: tuple[str, ...] = ("vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass")
 """The budget variables whose sum is ``total_water_mass``."""
 
+ON_BOX_FRACTION = 0.05
+"""Share of the active liquid particles on the domain box above which the run stops (exit 3). Measured at
+the test resolutions (docs/run-safety.md, "Physical-bound monitors"): 0 particles on the box at every record
+of hydrostatic and drop_notex with the adaptive dt over 200 steps; with time.adaptive = false above the stable
+step, 3 % of hydrostatic's liquid at 8x dt and 9 % at 4x dt within the first steps of the explosion, then
+50-70 % by step 10. A splash that leaves a plate is not an explosion: the shipped drop_plate (485 particles,
+2 s) has 5 particles (1.03 %) that flew off its 16 mm plate lying on the domain floor at 0.96 s. 5 % stops
+the exploding runs within ~10 steps and lets such splashes be soft breaches (logged, counted)."""
+
 MONITOR_VARIABLES: dict[str, dict[str, str]] = {
     "bound_nonfinite_values": {
         "units": "1",
@@ -75,7 +84,7 @@ MONITOR_VARIABLES: dict[str, dict[str, str]] = {
     "bound_particles_on_domain_box": {
         "units": "1",
         "long_name": "active liquid particles on a face of the domain box, where the position safeguard puts "
-        "what left it, at the monitor check (gross above 1 % of the liquid)",
+        f"what left it, at the monitor check (gross above {100 * ON_BOX_FRACTION:g} % of the liquid)",
     },
     "bound_particles_inside_rigids": {
         "units": "1",

@@ -32,8 +32,8 @@ NEVER_WET_S = 1.0e30
 class SurfaceSystem(System):
     name: ClassVar[str] = "surface"
     phases: ClassVar[tuple[str, ...]] = ("surface.temperature", "surface.wetting")
+    # texel_water_mass has its metadata in output.variables.BUDGET_VARIABLES
     variables: ClassVar[dict[str, dict[str, str]]] = {
-        "texel_water_mass": {"units": "kg", "long_name": "water mass held by the surface textures"},
         "texel_max_fill": {"units": "1", "long_name": "largest texel fill m_t / m_max_t"},
     }
 

@@ -81,8 +81,11 @@ def test_nozzle_start_is_bounded() -> None:
     assert t.max() > air.ambient_temperature + 5.0
     # Every diagnostic (advection_substeps, advection_courant, advection_time_fraction included) has the CF
     # metadata that the NetCDF writer needs (interfaces.md).
+    from hpcevap.output.variables import BUDGET_VARIABLES
+
+    meta = BUDGET_VARIABLES | air.variables
     d = air.diagnostics()
-    assert set(d) <= set(air.variables) and all("units" in air.variables[key] for key in d)
+    assert set(d) <= set(meta) and all("units" in meta[key] for key in d)
 
 
 def test_jet_cell_turning_liquid_is_bounded() -> None:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from hpcevap.output.variables import BUDGET_VARIABLES
 from tests.foundation.test_ncfile import assert_netcdf_c_appends
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -186,6 +187,16 @@ def test_coupled_scene_writes_fields_and_texture_images(tmp_path: Path) -> None:
     with xr.open_dataset(out / "fields.nc", decode_times=False) as fields:
         assert {"cell_evaporated", "vapor_density"} <= set(fields.data_vars) and fields.sizes["time"] == 4
         assert fields["cell_evaporated"].values[-1].sum() > 0.0  # the drop evaporates into the cells
+        untitled = [
+            n for n, v in fields.data_vars.items() if not (v.attrs.get("units") and v.attrs.get("long_name"))
+        ]
+        assert not untitled, untitled
+    with xr.open_dataset(out / "diagnostics.nc", decode_times=False) as ds:  # every system's CF metadata
+        untitled = [
+            n for n, v in ds.data_vars.items() if not (v.attrs.get("units") and v.attrs.get("long_name"))
+        ]
+        assert not untitled, untitled
+        assert ds["boundary_water_inflow"].attrs == BUDGET_VARIABLES["boundary_water_inflow"]
     images = list((out / "images").iterdir())
     assert images and all(p.suffix == ".png" for p in images)  # the plate's water-mass texture
     for name in ("diagnostics.nc", "fields.nc"):  # a user's script may add to them with netCDF-C

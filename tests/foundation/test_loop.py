@@ -124,6 +124,23 @@ def test_diagnostics_file_has_the_contract(tmp_path: Path) -> None:
     assert raw["toy_peak"].values[-1] < raw["toy_peak"].values[0]
 
 
+def test_no_system_redefines_a_budget_or_monitor_variable() -> None:
+    """The budget's and the monitors' CF metadata belong to the contract (output/variables.py); a system's
+    own table is merged over them, so a key it repeats would silently replace their long_name."""
+    from hpcevap.air.saturation_adjustment import SaturationAdjustment
+    from hpcevap.air.system import AirSystem
+    from hpcevap.exchange.system import ExchangeSystem
+    from hpcevap.liquid.system import LiquidSystem
+    from hpcevap.output.variables import MONITOR_VARIABLES
+    from hpcevap.surface.system import SurfaceSystem
+
+    shared = set(BUDGET_VARIABLES) | set(MONITOR_VARIABLES)
+    for cls in (AirSystem, SaturationAdjustment, LiquidSystem, SurfaceSystem, ExchangeSystem):
+        assert not shared & set(cls.variables), (cls.__name__, shared & set(cls.variables))
+        for name, meta in cls.variables.items():
+            assert meta.get("units") and meta.get("long_name"), (cls.__name__, name)
+
+
 def test_restart_is_bit_identical(tmp_path: Path) -> None:
     full = _model(tmp_path)
     Simulation(full, tmp_path / "full", stop_step=40).run()

@@ -52,7 +52,10 @@ def test_budget_diagnostics_and_checkpoint(model):
     diag = surf.diagnostics()
     assert diag["texel_water_mass"] == pytest.approx(0.01 * area, rel=1e-12)
     assert diag["texel_max_fill"] == pytest.approx(0.25, rel=1e-12)
-    assert set(diag) <= set(surf.variables) and all("units" in v for v in surf.variables.values())
+    from hpcevap.output.variables import BUDGET_VARIABLES
+
+    meta = BUDGET_VARIABLES | surf.variables
+    assert set(diag) <= set(meta) and all("units" in meta[key] for key in diag)
     assert surf.texel_mass.dtype == wp.float64 and surf.texel_max_mass.dtype == wp.float64
     saved = {k: a.numpy().copy() for k, a in surf.checkpoint_arrays().items()}
     assert set(saved) == {"texel_mass", "texel_wet_time", "texel_temperature"}
