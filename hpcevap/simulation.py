@@ -30,7 +30,7 @@ from hpcevap.output.checkpoint import (
 )
 from hpcevap.output.fields import FieldWriter
 from hpcevap.output.netcdf import diagnostics_dataset, global_attributes, write_dataset
-from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES, WATER_RESERVOIRS
+from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES, NAN_WHEN_ABSENT, WATER_RESERVOIRS
 from hpcevap.progress import Progress
 from hpcevap.schedules import IterationInterval, WallTimeInterval
 from hpcevap.system import System
@@ -146,7 +146,7 @@ class Simulation:
             "pressure_iterations_max",
         ):
             rec[key] = 0.0
-        for key in ("mean_air_temperature", "mean_liquid_temperature", "mean_rigid_temperature"):
+        for key in NAN_WHEN_ABSENT:
             rec[key] = math.nan
         if m.rigids is not None:
             # area-weighted: a rigid particle stands for its patch of surface, whatever the scene's rigid mix
@@ -177,7 +177,7 @@ class Simulation:
 
     def check_finite(self, rec: dict[str, float]) -> None:
         for key, value in rec.items():
-            if key.startswith("mean_") and key.endswith("_temperature") and math.isnan(value):
+            if key in NAN_WHEN_ABSENT and math.isnan(value):
                 continue  # NaN marks a system the scene does not have
             if not math.isfinite(value):
                 raise SimulationDiverged(

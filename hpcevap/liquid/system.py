@@ -61,8 +61,8 @@ class LiquidSystem(System):
         "liquid.pressure",
         "liquid.area",
     )
-    # particle_count, mean_liquid_temperature, boundary_corrections and the pressure iteration tallies have
-    # their metadata in output.variables.BUDGET_VARIABLES
+    # particle_count, mean_liquid_temperature, front_position, boundary_corrections and the pressure
+    # iteration tallies have their metadata in output.variables.BUDGET_VARIABLES
     variables: ClassVar[dict[str, dict[str, str]]] = {
         "max_density_error": {
             "units": "1",
@@ -79,7 +79,6 @@ class LiquidSystem(System):
         },
         "liquid_kinetic_energy": {"units": "J", "long_name": "kinetic energy of the liquid"},
         "liquid_surface_area": {"units": "m2", "long_name": "liquid-air surface area (Orthmann 2013)"},
-        "front_position": {"units": "m", "long_name": "liquid front position from the wall behind it"},
         "neighbour_overflows": {
             "units": "1",
             "long_name": "neighbours left out of full neighbour lists since the previous record",

@@ -38,6 +38,10 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
         "units": "K",
         "long_name": "area-weighted mean temperature of rigid particles",
     },
+    "front_position": {
+        "units": "m",
+        "long_name": "liquid front position from the wall behind it (NaN without liquid.front_axis)",
+    },
     "boundary_corrections": {
         "units": "1",
         "long_name": "liquid particles the position safeguard moved out of a rigid or back into the domain "
@@ -55,6 +59,15 @@ BUDGET_VARIABLES: dict[str, dict[str, str]] = {
     "step": {"units": "1", "long_name": "step number"},
 }
 """Written by every run: zero for a system the scene lacks, NaN for the mean temperature of one."""
+
+NAN_WHEN_ABSENT: tuple[str, ...] = (
+    "mean_air_temperature",
+    "mean_liquid_temperature",
+    "mean_rigid_temperature",
+    "front_position",
+)
+"""Written as NaN where the scene lacks their system (no air, no active particle, no rigid) or, for
+``front_position``, does not set ``liquid.front_axis``; the NaN check skips them."""
 
 WATER_RESERVOIRS: tuple[str, ...] = ("vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass")
 """The budget variables whose sum is ``total_water_mass``."""

@@ -35,7 +35,8 @@ nan_check_every_steps = 1
 CONTRACT = [
     "vapor_mass", "liquid_mass", "texel_water_mass", "fog_water_mass", "total_water_mass",
     "boundary_water_inflow", "mass_error", "evaporation_rate", "condensation_rate", "particle_count",
-    "mean_air_temperature", "mean_liquid_temperature", "mean_rigid_temperature",
+    "mean_air_temperature", "mean_liquid_temperature", "mean_rigid_temperature", "front_position",
+    "boundary_corrections", "pressure_iterations_mean", "pressure_iterations_max",
 ]  # fmt: skip
 
 
@@ -121,6 +122,7 @@ def test_diagnostics_file_has_the_contract(tmp_path: Path) -> None:
     rel = np.abs(raw["mass_error"].values) / raw["total_water_mass"].values
     assert rel.max() < 1e-13
     assert np.all(raw["liquid_mass"].values == 0) and np.all(raw["texel_water_mass"].values == 0)
+    assert np.all(np.isnan(raw["front_position"].values))  # no liquid.front_axis: NaN, not absent
     assert raw["toy_peak"].values[-1] < raw["toy_peak"].values[0]
 
 
