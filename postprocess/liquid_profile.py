@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m postprocess.liquid_profile", description=__doc__.split("\n")[0]
     )
-    p.add_argument("--steps", type=int, default=200)
-    p.add_argument("--warmup", type=int, default=100)
-    p.add_argument("--dt", type=float, default=0.00025)
-    p.add_argument("--spacing", type=float, default=0.005)
+    p.add_argument("--steps", type=int, default=200, help="profiled steps")
+    p.add_argument("--warmup", type=int, default=100, help="steps before the profiled ones")
+    p.add_argument("--dt", type=float, default=0.00025, help="fixed time step [s]")
+    p.add_argument("--spacing", type=float, default=0.005, help="particle spacing [m]")
     args = p.parse_args(argv)
     acc, total, n, iterations = profile(args.steps, args.warmup, args.dt, args.spacing)
     print(f"{n} particles, {args.steps} steps, {iterations:.2f} PCISPH iterations per step")

@@ -55,8 +55,8 @@ def plot(run_dir: Path, axis: str = "y") -> Path:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m postprocess.plot_fields", description=__doc__.split("\n")[0])
     p.add_argument("run_dir", type=Path)
-    p.add_argument("--axis", default="y", choices=("x", "y", "z"))
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--axis", default="y", choices=("x", "y", "z"), help="normal of the mid-plane slices")
+    p.add_argument("--quiet", action="store_true", help="print only the path of the picture")
     args = p.parse_args(argv)
     try:
         out = plot(args.run_dir, args.axis)

@@ -57,13 +57,13 @@ def bench_scene(name: str, device: str, steps: int, repeat: int, size: tuple[int
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="best")
-    p.add_argument("--scenes", default="drop,sca_logo_tex,sca_logo,glass")
-    p.add_argument("--steps", type=int, default=50)
-    p.add_argument("--repeat", type=int, default=3)
-    p.add_argument("--size", default="1280x720")
-    p.add_argument("--samples", type=int, default=16)
-    p.add_argument("--out", type=Path, default=Path("runs/render_bench"))
+    p.add_argument("--device", default="best", help="cpu, cuda, cuda:N or best (default)")
+    p.add_argument("--scenes", default="drop,sca_logo_tex,sca_logo,glass", help="comma-separated scene names")
+    p.add_argument("--steps", type=int, default=50, help="steps each scene runs before its frame is taken")
+    p.add_argument("--repeat", type=int, default=3, help="timed renders per frame; the median is reported")
+    p.add_argument("--size", default="1280x720", help="picture size WIDTHxHEIGHT")
+    p.add_argument("--samples", type=int, default=16, help="rays per pixel")
+    p.add_argument("--out", type=Path, default=Path("runs/render_bench"), help="runs and pictures go here")
     args = p.parse_args(argv)
     from hpcevap.model import resolve_device
 

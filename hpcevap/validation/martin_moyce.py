@@ -72,10 +72,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m hpcevap.validation.martin_moyce", description=__doc__.split("\n")[0]
     )
-    p.add_argument("--device", default="best")
-    p.add_argument("--spacings", type=float, nargs="+", default=[0.005, 0.0035, 0.0025])
+    p.add_argument("--device", default="best", help="cpu, cuda, cuda:N or best (default)")
+    p.add_argument(
+        "--spacings", type=float, nargs="+", default=[0.005, 0.0035, 0.0025], help="particle spacings [m]"
+    )
     p.add_argument("--out", type=Path, help="keep the runs here (default: a temporary folder)")
-    p.add_argument("--json", type=Path)
+    p.add_argument("--json", type=Path, help="also write the table as JSON here")
     args = p.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -144,13 +144,13 @@ def texture_outcome(model) -> dict[str, float]:  # noqa: ANN001
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("scene")
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--steps", type=int)
-    ap.add_argument("--stop-time", type=float)
-    ap.add_argument("--every", type=int, default=100)
-    ap.add_argument("--set", action="append", default=[], dest="overrides")
-    ap.add_argument("--out", type=Path)
+    ap.add_argument("scene", help="scene TOML file")
+    ap.add_argument("--device", default="cpu", help="cpu (default), cuda, cuda:N or best")
+    ap.add_argument("--steps", type=int, help="stop at this step")
+    ap.add_argument("--stop-time", type=float, help="stop at this simulated time [s]")
+    ap.add_argument("--every", type=int, default=100, help="check positions every N steps (default 100)")
+    ap.add_argument("--set", action="append", default=[], dest="overrides", help="key.path=value override")
+    ap.add_argument("--out", type=Path, help="keep the run here (default: a temporary folder)")
     a = ap.parse_args(argv)
     summary = run(a.scene, a.overrides, device=a.device, steps=a.steps, stop_time=a.stop_time, every=a.every,
                   out=a.out, log=sys.stdout)  # fmt: skip
