@@ -41,14 +41,20 @@ class PhysicalBoundError(SimulationDiverged):
     what = "physical bound broken"
 
 
+def os_reason(exc: OSError) -> str:
+    """The operating system's reason for a refused read or write, as one phrase:
+    ``No space left on device (ENOSPC)``."""
+    import errno as _errno
+
+    code = _errno.errorcode.get(exc.errno or 0, "")
+    reason = exc.strerror or str(exc) or exc.__class__.__name__
+    return reason + (f" ({code})" if code else "")
+
+
 class OutputWriteError(Exception):
     """The filesystem refused a write (full, read-only, no permission). The CLI prints one line, exits 74."""
 
     def __init__(self, path: object, exc: OSError) -> None:
-        import errno as _errno
-
         self.path = str(path)
         self.errno = exc.errno
-        code = _errno.errorcode.get(exc.errno or 0, "")
-        reason = exc.strerror or exc.__class__.__name__
-        super().__init__(f"{self.path}: cannot write: {reason}" + (f" ({code})" if code else ""))
+        super().__init__(f"{self.path}: cannot write: {os_reason(exc)}")

@@ -6,22 +6,26 @@ Scenes are data: TOML parsed by ``tomllib``; ``--set`` values are parsed as TOML
 from __future__ import annotations
 
 import datetime
+import difflib
 import hashlib
 import json
 import math
 import tomllib
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from hpcevap.config.scene import SceneConfig
-from hpcevap.errors import SceneError
+from hpcevap.errors import SceneError, os_reason
 
 __all__ = ["LoadedScene", "SceneConfig", "load_scene", "parse_override"]
 
-_SHAPE_TAGS = {"plane", "box", "sphere", "glass", "mesh"}
+_SHAPE_TAGS = {"plane", "box", "sphere", "glass", "mesh", "cylinder"}
+"""Discriminator values of the rigid and liquid-block unions (pydantic puts them in error paths)."""
 
 
 @dataclass(frozen=True)
@@ -81,22 +85,90 @@ def parse_override(item: str, *, file: str) -> tuple[list[str], Any]:
     return parts, value
 
 
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    """The scene tables an annotation holds: ``X``, ``X | None``, ``list[X]``, a discriminated union."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    out: list[type[BaseModel]] = []
+    for arg in typing.get_args(annotation):
+        out.extend(_models_in(arg))
+    return out
+
+
+def _is_array(annotation: Any) -> bool:
+    """Whether a field takes a TOML array of tables (``list[X]``, ``list[X] | None``)."""
+    origin = typing.get_origin(annotation)
+    if origin is list:
+        return True
+    if origin in (typing.Union, types.UnionType, typing.Annotated):
+        return any(_is_array(a) for a in typing.get_args(annotation))
+    return False
+
+
+def _tag_of(model: type[BaseModel]) -> tuple[str, ...]:
+    field = model.model_fields.get("shape")
+    return typing.get_args(field.annotation) if field is not None else ()
+
+
+def _walk(path: list[str | int]) -> tuple[list[type[BaseModel]], Any]:
+    """Follow a key path (data path or pydantic error location) through the schema: the tables its last key
+    holds and that key's annotation (no tables and None when the path leaves the schema)."""
+    models: list[type[BaseModel]] = [SceneConfig]
+    annotation: Any = SceneConfig
+    for part in path:
+        if isinstance(part, int) or (isinstance(part, str) and part.isdigit()):
+            continue  # an array index: the element is one of the same tables
+        tagged = [m for m in models if part in _tag_of(m)]
+        if len(models) > 1 and tagged:
+            models = tagged  # a discriminator value in an error location
+            continue
+        field = next((m.model_fields[part] for m in models if part in m.model_fields), None)
+        if field is None:
+            return [], None
+        annotation = field.annotation
+        models = _models_in(annotation)
+    return models, annotation
+
+
+def _plural(name: str, count: int) -> str:
+    return name if count == 1 or name.endswith("s") else f"{name}s"
+
+
+def _no_element(parts: list[str], i: int, have: int, *, file: str) -> SceneError:
+    """``parts[i]`` indexes the array ``parts[:i]``, which has ``have`` elements: --set changes an element,
+    it cannot add one."""
+    array = ".".join(parts[:i])
+    index = parts[i]
+    noun = _plural(parts[i - 1], have)
+    if not index.isdigit():
+        what = (
+            f"{array} is an array: index it with a number (0 to {have - 1}), not {index!r}"
+            if have
+            else f"{array} is an empty array (the scene has 0 {noun})"
+        )
+    else:
+        what = f"{array} has no element {index} (the scene has {have} {noun}; --set cannot add one)"
+    return SceneError(what, file=file, key=f"--set {'.'.join(parts)}")
+
+
 def _apply_override(data: dict, parts: list[str], value: Any, *, file: str) -> None:
     node: Any = data
     for i, p in enumerate(parts[:-1]):
         where = ".".join(parts[: i + 1])
         if isinstance(node, list):
             if not p.isdigit() or int(p) >= len(node):
-                raise SceneError(f"no list element {p!r} (have {len(node)})", file=file, key=where)
+                raise _no_element(parts, i, len(node), file=file)
             node = node[int(p)]
         elif isinstance(node, dict):
+            if p not in node and parts[i + 1].isdigit() and _is_array(_walk(parts[: i + 1])[1]):
+                raise _no_element(parts, i + 1, 0, file=file)  # an array of tables the scene does not have
             node = node.setdefault(p, {})
         else:
             raise SceneError("is not a table, cannot set a key below it", file=file, key=where)
     last = parts[-1]
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
-            raise SceneError(f"no list element {last!r}", file=file, key=".".join(parts))
+            raise _no_element(parts, len(parts) - 1, len(node), file=file)
         node[int(last)] = value
     elif isinstance(node, dict):
         node[last] = value
@@ -146,26 +218,45 @@ def _toml_kind(value: Any) -> str:
     return type(value).__name__
 
 
+def _unknown_key(loc: tuple, missing: list[str]) -> str:
+    """``unknown key (did you mean X? allowed: ...)``: the keys of the table the unknown key is in, from the
+    schema; the suggestion prefers a required key that is missing from the same table (a typo of it)."""
+    models, _ = _walk(list(loc[:-1]))
+    if len(models) != 1:
+        return "unknown key"
+    allowed = list(models[0].model_fields)
+    key = str(loc[-1])
+    close = difflib.get_close_matches(key, allowed, n=3, cutoff=0.6)
+    guess = next((k for k in close if k in missing), close[0] if close else None)
+    hint = f"did you mean {guess}? " if guess else ""
+    return f"unknown key ({hint}allowed: {', '.join(allowed)})"
+
+
 def _one_line(err: ValidationError) -> tuple[str, str]:
-    first = err.errors()[0]
+    errors = err.errors()
+    # an unknown key first: a misspelt required key is also reported missing, and the typo is the cause
+    first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    more = len(errors) - 1
+    tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
     loc = tuple(first["loc"])
     msg = first["msg"]
     if first["type"] == "missing" and loc and isinstance(loc[-1], int):
         loc, msg = loc[:-1], f"too few values (element {loc[-1]} is missing)"
-        return _format_loc(loc), msg
+        return _format_loc(loc), msg + tail
     if first["type"] == "too_long":
         msg = "too many values"
     key = _format_loc(loc)
     if first["type"] == "extra_forbidden":
-        msg = "unknown key"
+        missing = [
+            str(e["loc"][-1]) for e in errors if e["type"] == "missing" and tuple(e["loc"][:-1]) == loc[:-1]
+        ]
+        msg = _unknown_key(loc, missing)
     elif first["type"] == "missing":
         msg = "required key is missing"
     elif first["type"] in ("finite_number",):
         msg = "must be a finite number (NaN and Inf are not allowed)"
     elif first["type"] in _ALLOWED_TYPE:
-        return key, f"must be {_ALLOWED_TYPE[first['type']]}, not {_toml_kind(first.get('input'))}" + (
-            f" [and {len(err.errors()) - 1} more]" if len(err.errors()) > 1 else ""
-        )
+        return key, f"must be {_ALLOWED_TYPE[first['type']]}, not {_toml_kind(first.get('input'))}" + tail
     elif first["type"] == "union_tag_invalid":
         ctx = first.get("ctx", {})
         return key, f"shape must be one of {ctx.get('expected_tags', '')} (got {ctx.get('tag', '')!r})"
@@ -175,10 +266,7 @@ def _one_line(err: ValidationError) -> tuple[str, str]:
     got = first.get("input")
     if first["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict | list):
         msg += f" (got {got!r})"
-    more = len(err.errors()) - 1
-    if more:
-        msg += f" [and {more} more error{'s' if more > 1 else ''}]"
-    return key, msg.replace("\n", " ")
+    return key, (msg + tail).replace("\n", " ")
 
 
 def _check_values(data: Any, file: str) -> None:
@@ -231,8 +319,12 @@ def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
     try:
         # utf-8-sig: a byte-order mark, which some Windows editors write, is dropped (TOML forbids it)
         text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(f"cannot read scene file ({exc.__class__.__name__})", file=file) from None
+    except OSError as exc:
+        raise SceneError(f"cannot read scene file: {os_reason(exc)}", file=file) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(
+            f"cannot read scene file: not UTF-8 text ({exc.reason} at byte {exc.start})", file=file
+        ) from None
     data = _parse_toml(text, file=file, what="")
     for item in overrides:
         parts, value = parse_override(item, file=file)

@@ -197,6 +197,12 @@ def _one_line(err: ValidationError) -> tuple[str, str]:
             msg = f"unknown key (allowed: {', '.join(owner.model_fields)})"
     elif kind == "missing":
         msg = "required key is missing"
+    elif kind == "too_short":
+        need = first.get("ctx", {}).get("min_length", 1)
+        what = "[[axis]] table" if first["loc"] == ("axis",) else "value"
+        msg = f"needs at least one {what}" if need == 1 else f"needs at least {need} {what}s"
+        if isinstance(first.get("input"), list | tuple) and first["input"]:
+            msg += f" (got {len(first['input'])})"
     elif "input" in first and not isinstance(first["input"], dict | list):
         msg += f" (got {first['input']!r})"
     return key, msg.replace("\n", " ")
