@@ -66,6 +66,95 @@ SUMMARIES: dict[str, dict[str, str]] = {
 }
 
 
+UNIT_SYMBOLS = {"K": "K", "m": "m", "s": "s", "kg": "kg", "W": "W", "J": "J", "Pa": "Pa", "deg": "degree"}
+"""The unit symbols scene keys end with (docs/configuration.md: "units are part of the key names"), as
+UDUNITS writes them; a symbol may carry a power (``m2``, ``m3``, ``s2``)."""
+
+DIMENSIONLESS = frozenset(
+    {
+        "relative_humidity",
+        "adjust_radius_factor",
+        "advection_cfl",
+        "artificial_viscosity",
+        "capacity_factor",
+        "cfl_factor",
+        "diffusion_tolerance",
+        "divergence_tolerance",
+        "emission_weight",
+        "pcg_tolerance",
+        "pressure_tolerance",
+        "redistribute_min_difference",
+        "removal_weight",
+        "support_radius_factor",
+        "temperature_support_factor",
+        "vorticity_epsilon",
+        "wall_clearance_factor",
+        "wet_contact_factor",
+    }
+)
+"""Scene keys without a unit suffix whose unit docs/configuration.md gives as 1."""
+
+SUFFIX_NOT_THE_UNIT = frozenset({"advancing_coefficient_deg", "receding_coefficient_deg"})
+"""Keys whose suffix names only part of their unit (deg (m s-1)^(-1/3), docs/configuration.md)."""
+
+
+def key_unit(key: str) -> str | None:
+    """The CF ``units`` of a scene key from its name (the last part of the key path): its unit suffix
+    (``temperature_K`` K, ``cell_size_m`` m, ``dt_s`` s; after the first symbol every one divides:
+    ``density_kg_m3`` kg m-3, ``conductivity_W_m_K`` W m-1 K-1), 1 for the documented dimensionless keys
+    (``relative_humidity``), None where the name does not give it."""
+    leaf = key.rsplit(".", 1)[-1]
+    if leaf in DIMENSIONLESS:
+        return "1"
+    if leaf in SUFFIX_NOT_THE_UNIT:
+        return None
+    words = leaf.split("_")
+    symbols: list[tuple[str, int]] = []
+    while len(words) > 1:
+        word = words[-1]
+        base, power = (word[:-1], int(word[-1])) if word[-1:] in "23456789" and len(word) > 1 else (word, 1)
+        if base not in UNIT_SYMBOLS:
+            break
+        symbols.insert(0, (UNIT_SYMBOLS[base], power))
+        words.pop()
+    if not symbols:
+        return None
+    (first, power), rest = symbols[0], symbols[1:]
+    parts = [first if power == 1 else f"{first}{power}"] + [f"{sym}-{pw}" for sym, pw in rest]
+    return " ".join(parts)
+
+
+def parameter_attributes(name: str, key: str | None) -> dict[str, str]:
+    """``units`` and ``long_name`` of a swept-parameter coordinate; no ``units`` where the key does not
+    give one (the long_name says so)."""
+    if key is None:
+        return {"long_name": f"swept parameter {name} (its scene key is not recorded: unit unknown)"}
+    if key == "seed":
+        return {
+            "long_name": f"swept parameter {name}: scene key seed (a random seed: an identifier, no unit)"
+        }
+    unit = key_unit(key)
+    if unit is None:
+        return {
+            "long_name": f"swept parameter {name}: scene key {key} (unit not derivable from the key name; "
+            "see docs/configuration.md)"
+        }
+    return {"units": unit, "long_name": f"swept parameter {name}: scene key {key}"}
+
+
+def axis_keys(attrs: dict[str, Any], names: list[str]) -> dict[str, str]:
+    """Parameter name -> scene key of an instance's diagnostics attributes: ``sweep_axes``, or for a file
+    written before it existed the last ``--set`` overrides of ``sweep_overrides`` (the axes in order, then
+    the repeat seed: hpcevap.sweep.spec.resolve)."""
+    if "sweep_axes" in attrs:
+        keys = dict(json.loads(attrs["sweep_axes"]))
+        return keys | ({"seed": "seed"} if "seed" in names and "seed" not in keys else {})
+    overrides = [o for o in str(attrs.get("sweep_overrides", "")).split("\n") if "=" in o]
+    if not names or len(overrides) < len(names):
+        return {}
+    return {n: o.split("=", 1)[0].strip() for n, o in zip(names, overrides[-len(names) :], strict=True)}
+
+
 def summarise(ds: xr.Dataset) -> dict[str, float]:
     """The summary variables of one run's diagnostics (the same numbers ``sweep.nc`` holds for it)."""
     t = ds["time"].values.astype(np.float64)
@@ -166,10 +255,11 @@ def collect(sweep_dir: Path) -> xr.Dataset:
             {"long_name": "diagnostics record index", "comment": ALIGNMENT},
         ),
     }
+    keys = axis_keys(runs[0].attrs, names)
     for p in names:
         values = [q.get(p) for q in params]
         arr = np.array(values, dtype=object if any(isinstance(v, str) for v in values) else None)
-        coords[p] = ("instance", arr, {"long_name": f"swept parameter {p}"})
+        coords[p] = ("instance", arr, parameter_attributes(p, keys.get(p)))
     devices = [entries.get(i, {}).get("device") or "" for i in ids]
     coords["instance_device"] = (
         "instance",
@@ -188,7 +278,10 @@ def collect(sweep_dir: Path) -> xr.Dataset:
         "source": runs[0].attrs.get("source", ""),
         "references": runs[0].attrs.get("references", ""),
     }
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    for name in ds.coords:  # CF: coordinates have no missing values, so no _FillValue either
+        ds[name].encoding["_FillValue"] = None
+    return ds
 
 
 def aggregate(sweep_dir: Path) -> Path:

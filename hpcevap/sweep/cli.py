@@ -36,7 +36,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "(several small scenes fill one card from one process; docs/sweeps.md)",
     )
     p.add_argument(
-        "--dry-run", action="store_true", help="list the instances, ids and estimated cost; run nothing"
+        "--dry-run",
+        action="store_true",
+        help="list the instances, ids, estimated cost and (DIR holding a manifest) status; run nothing",
     )
     p.add_argument("--retry-failed", action="store_true", help="run failed instances again")
     p.add_argument("--force", action="store_true", help="continue in DIR although the spec changed")
@@ -54,11 +56,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.pack < 1:
         raise UserInputError(f"--pack must be a positive integer (got {args.pack})")
     shard = parse_shard(args.shard) if args.shard is not None else None
+    out = args.out if args.out is not None else Path("runs") / "sweeps" / load_spec(args.spec).name
     if args.dry_run:
         from hpcevap.parallel.rank import is_root
 
-        return dry_run(args.spec, args.shard) if is_root() else 0  # one listing under mpiexec
-    out = args.out if args.out is not None else Path("runs") / "sweeps" / load_spec(args.spec).name
+        if not is_root():
+            return 0  # one listing under mpiexec
+        return dry_run(args.spec, args.shard, out, force=args.force)
     opts = Options(
         spec=args.spec,
         out=out,

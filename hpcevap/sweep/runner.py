@@ -57,7 +57,8 @@ def run_dir(out: Path, iid: str) -> Path:
 
 
 def instance_attributes(sweep: Sweep, inst: Instance) -> dict[str, Any]:
-    """Global attributes of the instance's diagnostics.nc: its id and parameters (``sweep_param_<name>``)."""
+    """Global attributes of the instance's diagnostics.nc: its id and parameters (``sweep_param_<name>``),
+    and the scene key each parameter sets (``sweep_axes``, JSON name -> key: the units of sweep.nc)."""
     attrs: dict[str, Any] = {
         "sweep_name": sweep.spec.name,
         "sweep_instance_id": inst.id,
@@ -65,6 +66,7 @@ def instance_attributes(sweep: Sweep, inst: Instance) -> dict[str, Any]:
         "sweep_scene_sha256": inst.physics_sha256,
         "sweep_stop": json.dumps(sweep.spec.stop.model_dump(), sort_keys=True),
         "sweep_parameters": json.dumps(inst.parameters, sort_keys=True),
+        "sweep_axes": json.dumps({a.label: a.key for a in sweep.spec.axis}),
         "sweep_overrides": "\n".join(inst.overrides),
     }
     for name, value in inst.parameters.items():
@@ -105,8 +107,14 @@ def inspect(directory: Path, inst: Instance, stop_json: str) -> str:
     return "none"
 
 
+DEFINITION = ("id", "index", "parameters", "overrides", "scene_sha256", "estimated_cost")
+"""Fields of a manifest entry that the spec defines: taken from the resolved instance on every invocation;
+every other field of an earlier manifest's entry (its recorded state) is carried over as it is."""
+
+
 def _entry(inst: Instance) -> dict[str, Any]:
     return {
+        "id": inst.id,
         "index": inst.index,
         "parameters": inst.parameters,
         "overrides": list(inst.overrides),
@@ -118,6 +126,8 @@ def _entry(inst: Instance) -> dict[str, Any]:
         "rank": None,
         "host": None,
         "device": None,
+        "started": None,
+        "ended": None,
         "wall_s": 0.0,
         "steps": None,
         "time_s": None,
@@ -160,25 +170,8 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
     for inst in mine:
         entry = _entry(inst)
         prev = entries_old.get(inst.id)
-        if prev is not None:
-            entry.update(
-                {
-                    k: prev.get(k, entry[k])
-                    for k in (
-                        "status",
-                        "attempts",
-                        "deaths",
-                        "wall_s",
-                        "rank",
-                        "host",
-                        "device",
-                        "steps",
-                        "time_s",
-                        "exit_status",
-                        "reason",
-                    )
-                }
-            )
+        if prev is not None:  # every field it has recorded (started, ended, host, ... and any later one)
+            entry.update({k: v for k, v in prev.items() if k not in DEFINITION})
         if entry["status"] == "running":  # the process that ran it died (no final state was reported)
             entry["deaths"] = int(entry.get("deaths") or 0) + 1
             if entry["deaths"] >= KILLED_LIMIT:
@@ -252,9 +245,22 @@ class _Owner:
         self.log.close()
 
 
-def _one_line(exc: BaseException) -> str:
+REASON_LIMIT = 2000
+"""Characters of an exception's one line kept in the manifest's ``reason``: the solver's one-line errors
+(a physical bound with its counts, allowed limit and hint) run to a few hundred and end with where it
+happened (``at step N, t = ... s``), so only a longer text is cut, in its middle, keeping both ends."""
+
+
+def _one_line(exc: BaseException, limit: int = REASON_LIMIT) -> str:
+    """The exception as one line; a text longer than ``limit`` loses its middle, never its end (the step and
+    time of a divergence)."""
     text = " ".join(str(exc).split()) or exc.__class__.__name__
-    return text if len(text) < 300 else text[:297] + "..."
+    if len(text) <= limit:
+        return text
+    cut = " [...] "
+    tail = (limit - len(cut)) // 3
+    head = limit - len(cut) - tail
+    return text[:head] + cut + text[-tail:]
 
 
 def instance_steps(
@@ -360,6 +366,7 @@ def _report_running(ranks: Ranks, iid: str, device: str) -> None:
             "host": ranks.host,
             "device": device,
             "started": now(),
+            "ended": None,
             "reason": None,
             "exit_status": None,
             "attempts_add": 1,
@@ -561,19 +568,51 @@ def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
     return int(ranks.bcast(code))
 
 
-def dry_run(spec: Path, shard: str | None) -> int:
+def dry_run(spec: Path, shard: str | None, out: Path | None = None, force: bool = False) -> int:
+    """List the instances this invocation would take, largest estimated cost first. With ``out`` holding a
+    manifest: each instance's status there, and one line saying whether the real run would be refused
+    (the spec changed since the manifest was written; allowed with ``--force``)."""
     sw = resolve(spec)
     mine = sorted(sw.instances, key=lambda i: (-i.cost, i.index))
-    if shard is not None:
-        i, n = parse_shard(shard)
-        mine = mine[i::n]
+    part = parse_shard(shard) if shard is not None else None
+    if part is not None:
+        mine = mine[part[0] :: part[1]]
     total = sum(i.cost for i in mine)
+    path = out / manifest_name(part) if out is not None else None
+    old = read_manifest(path) if path is not None else None
     print(
         f"sweep {sw.spec.name!r} ({spec}): {len(mine)} of {len(sw.instances)} instances "
         f"({sw.spec.combine}), estimated cost {total:.3g} work units (cells+particles x steps)"
     )
-    print(f"{'order':>5}  {'id':12}  {'index':>5}  {'est. cost':>10}  parameters")
+    entries: dict[str, Any] = (old or {}).get("instances") or {}
+    if old is not None and old.get("spec_sha256") != sw.sha256:
+        shared = sum(1 for i in mine if i.id in entries)
+        gone = sum(1 for i in entries if i not in {j.id for j in mine})
+        change = (
+            f"keeps the {shared} instance(s) both versions share, adds {len(mine) - shared} new one(s) and "
+            f"drops {gone} from the manifest"
+        )
+        if force:
+            print(f"{path}: written for another version of the sweep; with --force the real run {change}")
+        else:
+            print(
+                f"{path}: written for another version of the sweep: the real run would be refused (exit 2) "
+                f"without --force (which {change}) or another --out"
+            )
+    elif old is not None:
+        print(f"{path}: the manifest of this sweep; the real run continues it")
+    status = old is not None
+    print(
+        f"{'order':>5}  {'id':12}  {'index':>5}  {'est. cost':>10}  "
+        + (f"{'status':11}  " if status else "")
+        + "parameters"
+    )
     for order, inst in enumerate(mine):
         params = ", ".join(f"{k}={v}" for k, v in inst.parameters.items())
-        print(f"{order:5d}  {inst.id:12}  {inst.index:5d}  {inst.cost:10.3g}  {params}")
+        state = (entries.get(inst.id) or {}).get("status", "new") if status else ""
+        print(
+            f"{order:5d}  {inst.id:12}  {inst.index:5d}  {inst.cost:10.3g}  "
+            + (f"{state:11}  " if status else "")
+            + params
+        )
     return 0

@@ -79,3 +79,49 @@ def test_postprocess_imports_from_outside_the_repository_without_the_solver(tmp_
                           env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(site)}, timeout=120)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().startswith(str(site))
+
+
+def test_parameter_units_come_from_the_key_name() -> None:
+    from postprocess.aggregate import axis_keys, key_unit, parameter_attributes
+
+    cases = {
+        "rigid.0.temperature_K": "K",
+        "air.relative_humidity": "1",
+        "air.cell_size_m": "m",
+        "time.dt_s": "s",
+        "rigid.0.material.density_kg_m3": "kg m-3",
+        "liquid.conductivity_W_m_K": "W m-1 K-1",
+        "liquid.heat_capacity_J_kg_K": "J kg-1 K-1",
+        "liquid.viscosity_m2_s": "m2 s-1",
+        "gravity_m_s2": "m s-2",
+        "surface.evaporation_a_kg_m2_s_Pa": "kg m-2 s-1 Pa-1",
+        "liquid.wetting.static_contact_angle_deg": "degree",
+        "liquid.wetting.advancing_coefficient_deg": None,  # deg (m s-1)^(-1/3): the suffix is not all of it
+        "air.multigrid_sweeps": None,
+        "seed": None,
+        "domain.x_max": None,
+    }
+    assert {k: key_unit(k) for k in cases} == cases
+    assert parameter_attributes("rh", "air.relative_humidity") == {
+        "units": "1",
+        "long_name": "swept parameter rh: scene key air.relative_humidity",
+    }
+    unknown = parameter_attributes("n", "air.multigrid_sweeps")
+    assert "units" not in unknown and "unit not derivable" in unknown["long_name"]
+    assert "units" not in parameter_attributes("seed", "seed")
+    assert "not recorded" in parameter_attributes("x", None)["long_name"]
+    # a diagnostics.nc written before sweep_axes: the keys are the last overrides (axes in order, then seed)
+    overrides = [
+        "air.cell_size_m=0.008",
+        "rigid.0.temperature_K=313.15",
+        "air.relative_humidity=0.5",
+        "seed=1",
+    ]
+    old = {"sweep_overrides": "\n".join(overrides)}
+    assert axis_keys(old, ["plate_temperature_K", "rh", "seed"]) == {
+        "plate_temperature_K": "rigid.0.temperature_K",
+        "rh": "air.relative_humidity",
+        "seed": "seed",
+    }
+    new = {"sweep_axes": '{"rh": "air.relative_humidity"}', "sweep_overrides": "x=1"}
+    assert axis_keys(new, ["rh", "seed"]) == {"rh": "air.relative_humidity", "seed": "seed"}
