@@ -1,18 +1,25 @@
 """PCISPH pressure solver (Solenthaler & Pajarola 2009), Algorithm 1 line 6.
 
 Each iteration: densities rho* at the predicted positions x* (liquid masses m_j = w_j * base_mass, paper
-§4.1, plus Akinci 2012 boundary psi), raise pressures by delta * (rho* - rho0) (clamped at 0: a free surface
-must not pull), recompute the pressure acceleration and, in the same pass, x*. Two neighbour passes an
-iteration, both over this step's neighbour lists (neighbor_list.py), not the hash grid: the pressure
-acceleration over the pairs within h at x, the densities at x* over those and the lists' skin while the
-prediction's displacement |x* - x| fits the skin (the accelerations' pass keeps the largest, max_j
-|x*_j - x_j|, on the device), and for a particle where it does not, over the hash grid and the boundary
-cells (every pair within h at x* counts either way: neighbor_list.py). The iteration count is a
-``wp.capture_while`` loop on a device flag (a conditional node inside the step's CUDA graph, a
-host-tested loop on the CPU), so a step stays one graph and runs only the iterations it needs: the flag
-drops once the mean *compression* max(rho* - rho0, 0) / rho0 is below the tolerance and at least
-``min_iterations`` ran, or at ``max_iterations``. Averaging the signed error instead lets
-under-dense surface particles cancel the compression inside, and the tolerance never binds (ARCHITECTURE.md).
+§4.1, plus Akinci 2012 boundary psi) and the candidate pressures p + delta * (rho* - rho0) (clamped at 0: a
+free surface must not pull); the convergence check; then the pressure acceleration of the candidates and, in
+the same pass, x*. The check judges the prediction x* that the *current* pressures p made; on convergence the
+step ends with max(p, candidate) for each particle: never less than the pressure whose prediction was
+judged, plus the last increment where a particle is still compressed. S&P 2009 apply the candidates
+themselves, unjudged; where the pressure hunts (a particle pushed apart by p_k, under-dense, gets p_(k+1) = 0)
+that applies a zero: at 2 mm spacing the 14 particles of drop_notex's drop ended every 4-iteration step with
+no pressure at all, collapsed to 1.5 rho0 within 10 steps and then burst off the plate at 5 m/s.
+
+Two neighbour passes an iteration, both over this step's neighbour lists (neighbor_list.py), not the hash
+grid: the pressure acceleration over the pairs within h at x, the densities at x* over those and the lists'
+skin while the prediction's displacement |x* - x| fits the skin (the accelerations' pass keeps the largest,
+max_j |x*_j - x_j|, on the device), and for a particle where it does not, over the hash grid and the
+boundary cells (every pair within h at x* counts either way: neighbor_list.py). The iteration count is a
+``wp.capture_while`` loop on a device flag (a conditional node inside the step's CUDA graph, a host-tested
+loop on the CPU), so a step stays one graph and runs only the iterations it needs: the flag drops once the
+mean *compression* max(rho* - rho0, 0) / rho0 is below the tolerance and at least ``min_iterations`` ran, or
+at ``max_iterations``. Averaging the signed error instead lets under-dense surface particles cancel the
+compression inside, and the tolerance never binds (ARCHITECTURE.md).
 
 Reductions are one atomic per particle into a single address: fine on the CPU and at the paper's particle
 counts; a block reduction would be the next step on large GPU runs.
@@ -47,10 +54,10 @@ ITERATIONS, CONVERGED, TALLY_SUM, TALLY_MAX, TALLY_STEPS, DT_TALLY_MAX = 0, 1, 2
 SOLVER_STATE_SIZE = 6
 # solver_error layout (float32): [0] sum of compression, [1] active count, [2] max compression,
 # [3] mean compression of the last iteration, [4] max compression of the last iteration, [5] the largest
-# |x* - x| of the prediction the pressure pass reads [m], [6] that of the prediction being made (the check
-# moves it to [5])
-SUM, COUNT, MAX, LAST_MEAN, LAST_MAX, DISPLACEMENT, NEXT_DISPLACEMENT = 0, 1, 2, 3, 4, 5, 6
-SOLVER_ERROR_SIZE = 7
+# |x* - x| of the prediction the pressure pass reads [m] (the check zeroes it, the accelerations' pass that
+# follows fills it)
+SUM, COUNT, MAX, LAST_MEAN, LAST_MAX, DISPLACEMENT = 0, 1, 2, 3, 4, 5
+SOLVER_ERROR_SIZE = 6
 
 
 def pcisph_delta(spacing: float, h: float, rest_density: float, base_mass: float) -> float:
@@ -104,12 +111,14 @@ def pcisph_pressure_kernel(
     particle_pressure: wp.array(dtype=float),
     solver_error: wp.array(dtype=float),
     searches: wp.array(dtype=wp.int32),
+    particle_pressure_next: wp.array(dtype=float),
 ):
-    """rho*_i at the predicted positions, p_i += delta (rho*_i - rho0), p_i >= 0. A pair within h at x*
-    was within h + d_i + d_j at x (d = |x* - x|, d_j <= the prediction's largest): the lists hold every
-    pair out to R, so they serve while that fits; else the liquid grid is searched around x_i out to
-    h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i: the lists serve while
-    d_i fits the skin, else x*_i's boundary cell is read (its row holds every one within R > h)."""
+    """rho*_i at the predicted positions and the candidate p_next_i = max(p_i + delta (rho*_i - rho0), 0). A
+    pair within h at x* was within h + d_i + d_j at x (d = |x* - x|, d_j <= the prediction's largest):
+    the lists hold every pair out to R, so they serve while that fits; else the liquid grid is searched
+    around x_i out to h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i:
+    the lists serve while d_i fits the skin, else x*_i's boundary cell is read (its row holds every one
+    within R > h)."""
     i = wp.tid()
     if solver_state[CONVERGED] != 0 or particle_active[i] == 0:
         return
@@ -146,7 +155,7 @@ def pcisph_pressure_kernel(
                 b = cells.index[k]
                 rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     err = rho - params.rest_density
-    particle_pressure[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
+    particle_pressure_next[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
     compression = wp.max(err, 0.0) / params.rest_density
     wp.atomic_add(solver_error, SUM, compression)
     wp.atomic_add(solver_error, COUNT, 1.0)
@@ -168,22 +177,25 @@ def pcisph_pressure_accel_kernel(
     particle_pressure_accel: wp.array(dtype=wp.vec3),
     particle_x_pred: wp.array(dtype=wp.vec3),
     solver_error: wp.array(dtype=float),
+    particle_pressure_out: wp.array(dtype=float),
 ):
     """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b 2 p_i / rho0^2 grad W_ib (symmetric:
     momentum-conserving between liquid particles, Akinci 2012 with p_b = p_i), with the gradients at x of
     the neighbour lists: -p_i / rho0^2 (sum_j m_j grad W_ij + 2 sum_b psi_b grad W_ib) - sum_j p_j / rho0^2
     m_j grad W_ij. Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the
     next move (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The
-    largest |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it)."""
+    largest |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it), and
+    p_i to ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
+    p_j are read from ``particle_pressure`` only, so the copy does not race)."""
     i = wp.tid()
-    if solver_state[CONVERGED] != 0:
-        return
     xi = particle_x[i]
     if particle_active[i] == 0:
         particle_pressure_accel[i] = wp.vec3(0.0)
         particle_x_pred[i] = xi
+        particle_pressure_out[i] = 0.0
         return
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
+    particle_pressure_out[i] = particle_pressure[i]
     dpi = particle_pressure[i] * inv_rho2
     a = -dpi * (nl.grad_sum[i] + 2.0 * nl.boundary_grad_sum[i])
     for k in range(nl.liquid_count[i]):
@@ -193,6 +205,18 @@ def pcisph_pressure_accel_kernel(
     dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
     particle_x_pred[i] = xi + dx
     wp.atomic_max(solver_error, displacement_slot, wp.length(dx))
+
+
+@wp.kernel
+def pcisph_keep_judged_kernel(
+    solver_state: wp.array(dtype=wp.int32),
+    particle_pressure: wp.array(dtype=float),
+    particle_pressure_next: wp.array(dtype=float),
+):
+    """After a converged check: candidate_i = max(p_i, candidate_i), the pressure the step ends with."""
+    i = wp.tid()
+    if solver_state[CONVERGED] != 0:
+        particle_pressure_next[i] = wp.max(particle_pressure[i], particle_pressure_next[i])
 
 
 @wp.kernel
@@ -226,8 +250,7 @@ def pcisph_check_kernel(
     solver_error[SUM] = 0.0
     solver_error[COUNT] = 0.0
     solver_error[MAX] = 0.0
-    solver_error[DISPLACEMENT] = solver_error[NEXT_DISPLACEMENT]
-    solver_error[NEXT_DISPLACEMENT] = 0.0
+    solver_error[DISPLACEMENT] = 0.0
 
 
 def solve(liq: LiquidSystem, dt: float) -> None:
@@ -240,26 +263,27 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         [liq.particle_active, liq.particle_pressure, liq.solver_state, liq.solver_error, liq.solver_not_done],
     )
 
-    def accel_args(slot: int) -> list:
+    def accel_args(pressure: wp.array) -> list:
         return [
             liq.particle_x,
             liq.particle_v,
             liq.particle_accel,
             liq.particle_active,
-            liq.particle_pressure,
+            pressure,
             liq.neighbours,
             p,
             dt,
             liq.solver_state,
-            slot,
+            DISPLACEMENT,
             liq.particle_pressure_accel,
             liq.particle_x_pred,
             liq.solver_error,
+            liq.particle_pressure,
         ]
 
-    # from the warm start; its displacement is read by the first pressure pass directly
-    L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args(DISPLACEMENT))
-    iteration_accel_args = accel_args(NEXT_DISPLACEMENT)
+    # from the warm start; its displacement is read by the first pressure pass
+    L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args(liq.particle_pressure))
+    iteration_accel_args = accel_args(liq.particle_pressure_next)
     pressure_args = [
         liq.grid.id,
         liq.particle_x,
@@ -276,6 +300,7 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.particle_pressure,
         liq.solver_error,
         liq.neighbour_overflows,
+        liq.particle_pressure_next,
     ]
     check_args = [
         cfg.pressure_tolerance,
@@ -286,9 +311,13 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.solver_not_done,
     ]
 
+    keep_args = [liq.solver_state, liq.particle_pressure, liq.particle_pressure_next]
+
     def iteration() -> None:
+        # the check between the passes: a converged step keeps at least the pressures it judged
         L.launch("liquid.pressure", pcisph_pressure_kernel, n, pressure_args)
-        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, iteration_accel_args)
         L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
+        L.launch("liquid.pressure", pcisph_keep_judged_kernel, n, keep_args)
+        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, iteration_accel_args)
 
     wp.capture_while(liq.solver_not_done, iteration)

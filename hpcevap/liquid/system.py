@@ -134,6 +134,8 @@ class LiquidSystem(System):
         self.particle_density = wp.full(cap, cfg.rest_density_kg_m3, dtype=float, device=dev)
         self.particle_pressure = full(init.pressure, 0.0, float)
         """PCISPH pressure [Pa], state (warm start of the next step)"""
+        self.particle_pressure_next = wp.zeros(cap, dtype=float, device=dev)
+        """PCISPH candidate pressures of an iteration [Pa], scratch (pcisph.py)"""
         self.particle_accel = wp.zeros(cap, dtype=wp.vec3, device=dev)
         """non-pressure acceleration of the last step [m s-2], state (applied by the next move)"""
         self.particle_pressure_accel = wp.zeros(cap, dtype=wp.vec3, device=dev)

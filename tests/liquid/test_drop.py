@@ -83,8 +83,10 @@ def test_drop_keeps_mass_and_does_not_sink(resting):
         liq = run["liq"]
         assert liq.water_mass() == run["mass0"]  # float64 sum of untouched particle masses: exact
         assert liq.diagnostics()["particle_count"] == liq.initial_count
-        # the plate's top face is z = 0; particles stay above half the rest clearance (1.1 s)
-        assert run["zmin"] > 0.5 * liq.spacing
+        # the plate's top face is z = 0, the rest clearance ~1.05 s: no particle comes within 0.4 s of it
+        # (measured lowest: 0.74 s without adhesion; 0.48 s with beta = 40, 400 times the shipped 0.1, in a
+        # transient while adhesion spreads the drop, steps 120-160, 0.84 s again by the end)
+        assert run["zmin"] > 0.4 * liq.spacing
         # and on the 16 mm plate: surface tension holds the drop together, nothing splashes off
         assert np.hypot(run["x"][:, 0], run["x"][:, 1]).max() < 0.008
 
@@ -109,3 +111,33 @@ def test_a_lone_particle_is_a_free_sphere(tmp_path):
     volume = float(liq.particle_mass.numpy()[0]) / liq.liquid_density
     r = (3.0 * volume / (4.0 * np.pi)) ** (1.0 / 3.0)
     assert liq.particle_area.numpy()[0] == pytest.approx(4.0 * np.pi * r**2, rel=1e-5)
+
+
+@pytest.mark.parametrize("device", [d.alias for d in __import__("warp").get_devices()])
+def test_a_drop_of_14_particles_stays_whole_on_its_plate(device: str) -> None:
+    """drop_notex at 2 mm spacing (the test sweep's resolution): 14 particles, a support radius larger than
+    the drop. Its surface tension pulls the particles together; PCISPH must hold them apart. With the
+    unjudged last pressure update the pressures hunted to zero every other step: the drop collapsed to
+    1.5 rho0 within 11 steps (0.6 ms each) and its bottom particle burst off the plate at 5 m/s, whatever
+    the dt (at 0.2 ms, 12.8 m/s). Now, over 150 steps (0.1 s, adaptive dt): no particle faster than 1 m/s
+    (measured: up to 0.66 m/s while the drop first meets the plate, under 0.41 m/s after step 25 - it
+    wobbles under its surface tension), none inside the plate or off it, no SPH density above 1.05 rho0 at
+    any step (measured at most 0.9995 rho0)."""
+    from hpcevap.liquid.kernels import cubic_w_np
+
+    scene, _, _, liq = build("drop_notex", ["liquid.particle_spacing_m=0.002"], device=device)
+    n, h = liq.initial_count, liq.support_radius
+    assert n == 14
+    dt = scene.config.time.dt_s
+    m = liq.particle_mass.numpy()[:n]
+    for k in range(150):
+        if k % scene.config.time.adaptive_every_steps == 0:
+            dt = min(scene.config.time.dt_s, liq.max_stable_dt())
+        liq.step(dt)
+        x = liq.particle_x.numpy()[:n].astype(np.float64)
+        speed = np.linalg.norm(liq.particle_v.numpy()[:n], axis=1)
+        assert speed.max() < 1.0, (k, speed.max())
+        assert x[:, 2].min() > 0.0 and np.abs(x[:, :2]).max() < 0.018, k
+        rho = (m[None] * cubic_w_np(np.linalg.norm(x[:, None] - x[None], axis=2), h)).sum(1)
+        assert rho.max() < 1.05 * liq.liquid_density, (k, rho.max())
+    assert liq.diagnostics()["boundary_corrections"] == 0

@@ -158,7 +158,7 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
     n = len(x)
     x_pred = (x + shift).astype(np.float32)
     params = args[6]
-    # delta = 1 and rho0 -> 0: the pressure pass leaves p_i = rho*_i - rho0 = rho*_i
+    # delta = 1 and rho0 -> 0: the pressure pass leaves the candidate p_i = rho*_i - rho0 = rho*_i
     params.rest_density = 1e-9
     solver_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=device)
     err = np.zeros(pcisph.SOLVER_ERROR_SIZE, np.float32)
@@ -166,13 +166,14 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
     err[pcisph.DISPLACEMENT] = d.max()  # as the accelerations' pass leaves it
     solver_error = wp.array(err, dtype=float, device=device)
     pressure = wp.zeros(n, dtype=float, device=device)
+    pressure_next = wp.zeros(n, dtype=float, device=device)
     grid_id, px, m, act, bx, bpsi, _, cells = args[:8]
     launcher.launch(
         "liquid.pressure",
         pcisph.pcisph_pressure_kernel,
         n,
         [grid_id, px, wp.array(x_pred, dtype=wp.vec3, device=device), m, act, bx, bpsi, cells, nl, params,
-         1.0, solver_state, pressure, solver_error, overflow],
+         1.0, solver_state, pressure, solver_error, overflow, pressure_next],
     )  # fmt: skip
     xp = x_pred.astype(np.float64)
     xb32 = xb.astype(np.float32).astype(np.float64)
@@ -183,7 +184,7 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
     )
     act_b = active != 0
     del grid  # the hash grid (args hold only its id) lived until the launch
-    return pressure.numpy()[act_b], ref[act_b], int(overflow.numpy()[SEARCHES])
+    return pressure_next.numpy()[act_b], ref[act_b], int(overflow.numpy()[SEARCHES])
 
 
 @pytest.mark.parametrize("device", DEVICES)

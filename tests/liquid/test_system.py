@@ -20,11 +20,11 @@ def test_phases_and_launches_in_algorithm_order():
     liq.step(1.0e-3)
     ran = [p for p in launcher.counts if launcher.counts[p] > before.get(p, 0)]
     assert set(ran) <= set(liq.phases) and "liquid.pressure" in ran
-    # init, warm-start accel, 3 per iteration run (pressure, acceleration + prediction, check with the
-    # tally on the last; a capture_while loop: graph-capturable)
+    # init, warm-start accel, 4 per iteration run (pressure, check with the tally on the last, keeping the
+    # judged pressures once converged, acceleration + prediction; a capture_while loop: graph-capturable)
     iterations = int(liq.solver_state.numpy()[0])
     assert 3 <= iterations < liq.cfg.pressure_max_iterations
-    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 2 + 3 * iterations
+    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 2 + 4 * iterations
 
 
 def test_capacity_and_inactive_slots_are_skipped():
@@ -64,11 +64,13 @@ def test_capacity_and_inactive_slots_are_skipped():
 
 @pytest.mark.parametrize(("tol", "expect"), [(0.4, "min"), (1.0e-9, "max")])
 def test_pcisph_iteration_control(tol, expect):
-    # a loose tolerance stops at the minimum; an unreachable one runs to the cap (later launches no-ops)
+    # a loose tolerance stops at the minimum; an unreachable one runs to the cap (later launches no-ops).
+    # The column starts with its hydrostatic pressures: the first 5 steps' predictions are compressed
+    # nowhere (0 < any tolerance), so the check is made at step 8, once the collapse compresses the foot.
     _, _, _, liq = build(
         "dam_break", [f"liquid.pressure_tolerance={tol}", "liquid.pressure_max_iterations=7"]
     )
-    for _ in range(3):
+    for _ in range(8):
         liq.step(5.0e-4)
     it = liq.diagnostics()["pressure_iterations"]
     assert it == (liq.cfg.pressure_min_iterations if expect == "min" else 7)
