@@ -359,31 +359,38 @@ def _fmt(v: float | None, width: int = 7, digits: int = 2) -> str:
     return f"{'-':>{width}}" if v is None else f"{v:{width}.{digits}f}"
 
 
-def table(records: list[dict[str, Any]]) -> str:
-    """The records beside Table 1: ours / paper per column, step, dt and the speed-up."""
+def table_header() -> list[str]:
+    """The two heading lines of ``table``."""
     head = f"{'scene':14s} {'dt[ms]':>7s} {'step[ms]':>9s} " + " ".join(f"{c:>15s}" for c in COLUMNS)
-    lines = [
+    return [
         head + f" {'paper step':>10s} {'paper dt':>8s} {'speed-up':>8s}",
         f"{'':14s} {'':7s} {'median':>9s} " + " ".join(f"{'ours / paper':>15s}" for _ in COLUMNS),
     ]
-    for r in records:
-        paper = r["paper"] or {}
-        cells = []
-        for c in COLUMNS:
-            ours = r["phase_ms_median"].get(c)
-            ref = paper.get(c)
-            cells.append(f"{_fmt(ours, 7, 3)} /{_fmt(ref, 6, 0)}")
-        lines.append(
-            f"{r['scene']:14s} {1e3 * r['dt_s']:7.3f} {r['step_ms_median']:9.3f} "
-            + " ".join(cells)
-            + f" {_fmt(r['paper_step_ms'], 10, 0)} {_fmt(paper.get('dt_ms'), 8, 0)}"
-            + f" {_fmt(r['speedup'], 7, 1)}{'x' if r['speedup'] else ' '}"
-        )
+
+
+def table_row(r: dict[str, Any]) -> str:
+    """One scene's line of ``table``: ours / paper per column, step, dt and the speed-up."""
+    paper = r["paper"] or {}
+    cells = []
+    for c in COLUMNS:
+        ours = r["phase_ms_median"].get(c)
+        ref = paper.get(c)
+        cells.append(f"{_fmt(ours, 7, 3)} /{_fmt(ref, 6, 0)}")
+    return (
+        f"{r['scene']:14s} {1e3 * r['dt_s']:7.3f} {r['step_ms_median']:9.3f} "
+        + " ".join(cells)
+        + f" {_fmt(r['paper_step_ms'], 10, 0)} {_fmt(paper.get('dt_ms'), 8, 0)}"
+        + f" {_fmt(r['speedup'], 7, 1)}{'x' if r['speedup'] else ' '}"
+    )
+
+
+def table_footer(records: list[dict[str, Any]]) -> list[str]:
+    """The lines under the rows: device and commit, then per scene launches, iterations and counts."""
     r0 = records[0] if records else {}
-    lines.append(
+    lines = [
         f"device {r0.get('device_name')} ({r0.get('device')}), warp {r0.get('warp')}, "
         f"commit {r0.get('commit')}; paper: GeForce GTX Titan. Phases: " + str(r0.get("phase_method"))
-    )
+    ]
     for r in records:
         its = ", ".join(f"{k} {v['median']:.0f} (max {v['max']:.0f})" for k, v in r["iterations"].items())
         other = r["phase_ms_median"].get("other")
@@ -394,7 +401,12 @@ def table(records: list[dict[str, Any]]) -> str:
             + f"; cells {r['air_cells']}, particles {r['liquid_particles']}, rigid {r['rigid_particles']},"
             f" texels {r['texels']}"
         )
-    return "\n".join(lines)
+    return lines
+
+
+def table(records: list[dict[str, Any]]) -> str:
+    """The records beside Table 1: the header, one row per scene, then the footer."""
+    return "\n".join([*table_header(), *(table_row(r) for r in records), *table_footer(records)])
 
 
 def add_parser(sub: Any) -> Callable[[argparse.Namespace], int]:
@@ -432,11 +444,13 @@ def command(args: argparse.Namespace) -> int:
     for path in paths:
         a = args
         rec = time_scene(path, a.overrides, a.device, a.steps, a.warmup, a.dt, profile=a.profile)
+        if not records:  # once, above the first row (after the first scene was accepted)
+            print("\n".join(table_header()), flush=True)
         records.append(rec)
-        print(table(records[-1:]).splitlines()[2], flush=True)
+        print(table_row(rec), flush=True)  # each row as its scene finishes
         for row in (rec["kernel_profile"] or [])[:25]:
             print(f"    {row['ms_per_step']:8.3f} ms {row['launches_per_step']:7.1f}x  {row['kernel']}")
-    print(table(records))
+    print("\n".join(table_footer(records)))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(records, indent=2))

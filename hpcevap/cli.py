@@ -65,15 +65,25 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a scene value, e.g. --set air.cell_size_m=0.02 (repeatable)",
     )
-    run.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.h5")
-    run.add_argument(
+    earlier = run.add_mutually_exclusive_group()  # continue it or replace it, not both
+    earlier.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.h5")
+    earlier.add_argument(
         "--overwrite", action="store_true", help="replace the outputs of an earlier run in RUN_DIR"
     )
     run.add_argument("--quiet", action="store_true", help="no progress display and no run log on stdout")
 
-    val = sub.add_parser("validate", help="check a scene", description="Check a scene; exit 0 if valid.")
+    val = sub.add_parser(
+        "validate",
+        help="check a scene",
+        description="Check a scene as `hpcevap run` does before its first step (the schema, the memory "
+        "estimate against --device, nozzles, rigids and liquid blocks against the grid and the domain); "
+        "exit 0 if valid.",
+    )
     val.add_argument("scene", type=Path)
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    val.add_argument(
+        "--device", default="best", help="the device the memory estimate must fit (default: best present)"
+    )
 
     from hpcevap.sweep.cli import add_parser as add_sweep
 
@@ -101,15 +111,53 @@ def _check_positive(args: argparse.Namespace) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    """What ``run`` refuses before its first step, refused here too (the same check functions), without
+    building the model: no kernel is compiled and no array allocated on a GPU."""
     from hpcevap.config import load_scene
+    from hpcevap.estimate import check_fits, estimate
+    from hpcevap.model import resolve_device
 
     scene = load_scene(args.scene, args.overrides)
+    device = resolve_device(args.device)
+    est = estimate(scene)
+    warnings = check_fits(est, device, file=str(args.scene))  # before the checks below build any lattice
+    check_setup(scene)
+    for warning in warnings:
+        print(f"hpcevap: {warning}", file=sys.stderr)
     systems = [n for n in ("air", "liquid", "surface", "exchange") if getattr(scene.config, n) is not None]
     print(f"{args.scene}: valid scene {scene.config.name!r} with {', '.join(systems) or 'no systems'}")
-    from hpcevap.estimate import estimate
-
-    print("\n".join(estimate(scene).lines()))
+    print("\n".join(est.lines()))
     return 0
+
+
+def check_setup(scene: LoadedScene) -> None:
+    """The set-up checks of ``Model.from_scene`` (rigids inside the domain, the liquid's initial particles,
+    nozzles on the grid), run through the functions set-up calls, on the host: the rigids are sampled into
+    CPU arrays, the liquid blocks and the face types are NumPy. A failure is the ``SceneError`` that
+    ``run`` raises, naming the scene file."""
+    from hpcevap.errors import SceneError
+
+    cfg = scene.config
+    try:
+        if cfg.rigid:
+            from hpcevap.geometry.rigids import sample_rigids
+            from hpcevap.launch import KernelLauncher
+
+            sample_rigids(scene, KernelLauncher("cpu"))
+        if cfg.liquid is not None:
+            from hpcevap.liquid.initial import initial_particles
+
+            initial_particles(scene, cfg.liquid, cfg.liquid.support_radius_m)
+        if cfg.air is not None:
+            from hpcevap.air.grid import GridGeometry, face_types
+
+            geom = GridGeometry.from_domain(cfg.domain.origin_m, cfg.domain.size_m, cfg.air.cell_size_m)
+            face_types(geom, cfg.air)
+    except SceneError as exc:  # as Model.from_scene words it
+        if exc.file is not None:
+            raise
+        message = str(exc).split(": ", 1)[-1] if exc.key else str(exc)
+        raise SceneError(message, file=str(scene.path), key=exc.key) from None
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -281,14 +329,6 @@ def execute_run_steps(
 
     tee = _Tee(sys.stdout if talk else None)
     try:
-        where = source or scene.path
-        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({where}) on {model.device}\n")
-        tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
-        tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
-        tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
-        if dt_warning is not None:
-            tee.write(f"warning: {dt_warning}\n")
-        tee.write("".join(f"{line}\n" for line in estimate(scene, stop_step, stop_time).lines()))
         sim = Simulation(
             model,
             out,
@@ -302,8 +342,16 @@ def execute_run_steps(
         )
         if on_simulation is not None:
             on_simulation(sim)
-        if resume:
-            sim.resume()  # verifies the checkpoint; a refusal leaves run.log as it was
+        if resume:  # verifies the checkpoint before any line: a refusal is the one line, run.log as it was
+            sim.resume()
+        where = source or scene.path
+        tee.write(f"hpcevap {__version__}: scene {scene.config.name!r} ({where}) on {model.device}\n")
+        tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
+        tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
+        tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
+        if dt_warning is not None:
+            tee.write(f"warning: {dt_warning}\n")
+        tee.write("".join(f"{line}\n" for line in estimate(scene, stop_step, stop_time).lines()))
         tee.attach(out / "run.log")
         if resume:
             tee.write(f"resumed from step {sim.step_count}, t = {sim.time:.6g} s\n")
@@ -322,11 +370,19 @@ def execute_run_steps(
             f"{wall:.2f} s wall\n"
             f"water budget: total {last['total_water_mass']:.9e} kg, "
             f"mass_error {last['mass_error']:.3e} kg\n"
-            f"outputs: {out / 'diagnostics.nc'}, {out / 'checkpoint.h5'}\n"
+            f"outputs: {', '.join(written_outputs(out))}\n"
         )
         return result
     finally:
         tee.close()
+
+
+def written_outputs(out: Path) -> list[str]:
+    """The run outputs present in ``out``, folders with a trailing slash (the ``outputs:`` line)."""
+    from hpcevap.output.rundir import RUN_OUTPUTS
+
+    paths = [out / name for name in RUN_OUTPUTS]
+    return [f"{p}{os.sep if p.is_dir() else ''}" for p in paths if p.exists()]
 
 
 def _silence_stdout() -> None:

@@ -2,8 +2,9 @@
 
 ``hpcevap validate`` prints the estimate; ``hpcevap run`` refuses (one line, exit 2) a scene whose arrays
 cannot fit the chosen device and warns above ``WARN_FRACTION`` of it. Nothing here allocates the state: the
-counts come from the scene's geometry (block volumes over s^3, rigid areas over s^2, textured areas over the
-texel area, the grid's round(size / h) cells), the bytes from per-element costs of each system's arrays.
+counts come from the scene's geometry (block volumes inside the domain box over s^3, rigid areas over s^2,
+textured areas over the texel area, the grid's round(size / h) cells), the bytes from per-element costs of
+each system's arrays.
 
 Calibration (``tests/foundation/test_estimate.py`` re-measures it): the per-element costs below are the
 bytes each system allocates per particle, cell or texel, read off Warp's allocation tracker
@@ -87,6 +88,10 @@ class Counts:
     """Steps to the stop criterion at dt_s (an adaptive dt may take more)."""
     diagnostics_records: int = 0
     field_snapshots: int = 0
+    block_particles: tuple[int, ...] = ()
+    """Initial particles per ``liquid.blocks`` entry, inside the domain box."""
+    block_lattice: tuple[int, ...] = ()
+    """Lattice points per block that liquid/initial.py builds (in full, also outside the domain)."""
 
 
 @dataclass(frozen=True)
@@ -115,16 +120,28 @@ class Estimate:
     def largest(self) -> str:
         return max(self.device, key=self.device.get) if self.device else ""
 
-    def knob(self) -> str:
-        """The scene key that shrinks the largest part of the estimate."""
+    def knob(self, memory: str = "device") -> str:
+        """What to change to shrink the largest part of the estimate (of the ``device`` arrays or of the
+        ``host`` set-up): a larger spacing or cell size, and the liquid block that holds most of it."""
+        c = self.counts
         big = self.largest()
-        return {
-            "liquid": "liquid.particle_spacing_m (x2 = 1/8 of the particles)",
-            "exchange": "liquid.particle_spacing_m or air.cell_size_m",
-            "air": "air.cell_size_m (x2 = 1/8 of the cells)",
-            "surface": "surface.texel_size_m (x2 = 1/4 of the texels)",
-            "rigids": "rigid_particle_spacing_m (x2 = 1/4 of the rigid particles)",
-        }.get(big, "the scene's resolution")
+        if memory == "host" and 32 * sum(c.block_lattice) > self.host_setup / 2:
+            big = "lattice"
+        hint = {
+            "liquid": "turn up liquid.particle_spacing_m (x2 = 1/8 of the particles)",
+            "lattice": "turn up liquid.particle_spacing_m (x2 = 1/8 of the lattice points)",
+            "exchange": "turn up liquid.particle_spacing_m or air.cell_size_m",
+            "air": "turn up air.cell_size_m (x2 = 1/8 of the cells)",
+            "surface": "turn up surface.texel_size_m (x2 = 1/4 of the texels)",
+            "rigids": "turn up rigid_particle_spacing_m (x2 = 1/4 of the rigid particles)",
+        }.get(big, "turn down the scene's resolution")
+        per_block = c.block_lattice if big == "lattice" else c.block_particles
+        if big in ("liquid", "lattice", "exchange") and len(per_block) and sum(per_block) > 0:
+            i = max(range(len(per_block)), key=per_block.__getitem__)
+            share = per_block[i] / sum(per_block)
+            if share >= 0.5:  # one block's size is the cause
+                hint += f", or make liquid.blocks[{i}] smaller (it holds {100 * share:.0f} % of them)"
+        return hint
 
     def lines(self) -> list[str]:
         c = self.counts
@@ -160,20 +177,70 @@ def fmt_bytes(n: float) -> str:
 # -- counts -------------------------------------------------------------------------------------------------
 
 
-def _block_count(block: FluidBox | FluidSphere | FluidCylinder, s: float) -> tuple[int, int]:
-    """(lattice points, host elements of the lattice that liquid/initial.py builds to cut them from)."""
+def _block_count(
+    block: FluidBox | FluidSphere | FluidCylinder,
+    s: float,
+    domain: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+) -> tuple[int, int]:
+    """(lattice points inside ``domain`` (lo, hi), host elements of the lattice that liquid/initial.py builds
+    to cut them from: the whole block's, also what lies outside the domain)."""
     if isinstance(block, FluidBox):
+        lo, hi = list(block.min_m), list(block.max_m)
+        full = 1
+        for a, b in zip(lo, hi, strict=True):
+            full *= max(int(math.floor((b - a - s) / s + 0.5)) + 1, 1)
+        if domain is not None:
+            lo = [max(a, d) for a, d in zip(lo, domain[0], strict=True)]
+            hi = [min(b, d) for b, d in zip(hi, domain[1], strict=True)]
         n = 1
-        for lo, hi in zip(block.min_m, block.max_m, strict=True):
-            n *= max(int(math.floor((hi - lo - s) / s + 0.5)) + 1, 1)
-        return n, n
+        for a, b in zip(lo, hi, strict=True):
+            n *= max(int(math.floor((b - a - s) / s + 0.5)) + 1, 1) if b > a else 0
+        return n, full
+    fraction = 1.0 if domain is None else _inside_fraction(block, domain)
     if isinstance(block, FluidSphere):
         k = int(math.ceil(block.radius_m / s)) + 1
-        return int(4.0 / 3.0 * math.pi * (block.radius_m / s) ** 3) + 1, (2 * k + 1) ** 3
+        n = 4.0 / 3.0 * math.pi * (block.radius_m / s) ** 3
+        return (int(n * fraction) + 1 if fraction > 0.0 else 0), (2 * k + 1) ** 3
     k = int(math.ceil(block.radius_m / s)) + 1
     nz = max(int(math.floor(block.height_m / s + 1e-9)), 1)
     cols = int(math.pi * (block.radius_m / s) ** 2) + 1
-    return cols * nz, (2 * k) ** 2 + cols * nz
+    return int(cols * nz * fraction), (2 * k) ** 2 + cols * nz
+
+
+INSIDE_SAMPLES = 64
+"""Sample points per axis of the part of a sphere's or cylinder's bounding box inside the domain."""
+
+
+def _inside_fraction(
+    block: FluidSphere | FluidCylinder, domain: tuple[tuple[float, ...], tuple[float, ...]]
+) -> float:
+    """Fraction of the block's volume inside the domain box: 1 when its bounding box is inside, else sampled
+    on a midpoint grid over the bounding box clipped to the domain."""
+    import numpy as np
+
+    if isinstance(block, FluidSphere):
+        c = np.asarray(block.center_m, np.float64)
+        b_lo, b_hi = c - block.radius_m, c + block.radius_m
+        volume = 4.0 / 3.0 * math.pi * block.radius_m**3
+    else:
+        c = np.asarray(block.bottom_center_m, np.float64)
+        b_lo = c - [block.radius_m, block.radius_m, 0.0]
+        b_hi = c + [block.radius_m, block.radius_m, block.height_m]
+        volume = math.pi * block.radius_m**2 * block.height_m
+    d_lo, d_hi = np.asarray(domain[0], np.float64), np.asarray(domain[1], np.float64)
+    if np.all(b_lo >= d_lo) and np.all(b_hi <= d_hi):
+        return 1.0
+    lo, hi = np.maximum(b_lo, d_lo), np.minimum(b_hi, d_hi)
+    if np.any(hi <= lo) or volume <= 0.0:
+        return 0.0
+    n = INSIDE_SAMPLES
+    x, y, z = (lo[a] + (np.arange(n) + 0.5) * (hi[a] - lo[a]) / n - c[a] for a in range(3))
+    x, y, z = x[:, None, None], y[None, :, None], z[None, None, :]
+    if isinstance(block, FluidSphere):
+        inside = x**2 + y**2 + z**2 < block.radius_m**2
+    else:
+        inside = (x**2 + y**2 <= block.radius_m**2) & (z >= 0.0) & (z <= block.height_m)
+    return min(float(inside.mean()) * float(np.prod(hi - lo)) / volume, 1.0)
 
 
 def _rigid_area(rigid, scene: LoadedScene) -> float:
@@ -207,9 +274,16 @@ def scene_counts(scene: LoadedScene, stop_step: int | None = None, stop_time: fl
         shape = tuple(max(1, int(round(s / h))) for s in cfg.domain.size_m)
         cells = shape[0] * shape[1] * shape[2]
     n0 = cap = 0
+    block_particles: tuple[int, ...] = ()
+    block_lattice: tuple[int, ...] = ()
     if cfg.liquid is not None:
         lq = cfg.liquid
-        n0 = sum(_block_count(b, lq.particle_spacing_m)[0] for b in lq.blocks)
+        lo = tuple(cfg.domain.origin_m)
+        box = (lo, tuple(o + sz for o, sz in zip(lo, cfg.domain.size_m, strict=True)))
+        per_block = [_block_count(b, lq.particle_spacing_m, box) for b in lq.blocks]
+        block_particles = tuple(n for n, _ in per_block)
+        block_lattice = tuple(m for _, m in per_block)
+        n0 = sum(block_particles)
         cap = max(int(math.ceil(n0 * lq.capacity_factor)), lq.min_capacity, 1)
     n_rigid = boundary = 0
     if cfg.rigid:
@@ -248,6 +322,8 @@ def scene_counts(scene: LoadedScene, stop_step: int | None = None, stop_time: fl
         steps=steps,
         diagnostics_records=steps // out.diagnostics_every_steps + 2,
         field_snapshots=(steps // out.fields_every_steps + 1) if out.fields_every_steps else 0,
+        block_particles=block_particles,
+        block_lattice=block_lattice,
     )
 
 
@@ -293,9 +369,7 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
             + (hash_grid if liquid_and_surface else 0)
             + SYSTEM_OVERHEAD
         )
-    lattice = 0
-    if cfg.liquid is not None:
-        lattice = sum(_block_count(b, cfg.liquid.particle_spacing_m)[1] for b in cfg.liquid.blocks)
+    lattice = sum(c.block_lattice)
     host = (
         32 * lattice
         + HOST_PER_SLOT * c.liquid_capacity
@@ -392,21 +466,21 @@ def check_fits(est: Estimate, device: str, *, file: str, out: Path | None = None
     if need > free:
         raise UserInputError(
             f"needs about {fmt_bytes(need)} of device arrays ({est.largest()} the most), more than the "
-            f"{fmt_bytes(free)} {what} (--device {device}); turn down {est.knob()}",
+            f"{fmt_bytes(free)} {what} (--device {device}); {est.knob()}",
             file=file,
             key="memory estimate",
         )
     if not device.startswith("cpu") and host_need > host_free:
         raise UserInputError(
             f"needs about {fmt_bytes(host_need)} of host memory to set up, more than the "
-            f"{fmt_bytes(host_free)} available; turn down {est.knob()}",
+            f"{fmt_bytes(host_free)} available; {est.knob('host')}",
             file=file,
             key="memory estimate",
         )
     if device.startswith("cpu") and host_need > free:
         raise UserInputError(
             f"needs about {fmt_bytes(host_need)} of host memory (arrays and set-up), more than the "
-            f"{fmt_bytes(free)} {what}; turn down {est.knob()}",
+            f"{fmt_bytes(free)} {what}; {est.knob('host')}",
             file=file,
             key="memory estimate",
         )

@@ -62,10 +62,9 @@ def rigid_spacing(scene: LoadedScene) -> float:
 
 
 def _in_domain(scene: LoadedScene, x: np.ndarray) -> np.ndarray:
-    lo = np.asarray(scene.config.domain.origin_m, np.float64)
-    hi = lo + np.asarray(scene.config.domain.size_m, np.float64)
-    eps = 1e-9 * float(np.max(hi - lo))  # a floor exactly on the domain face stays in despite rounding
-    return np.all((x >= lo - eps) & (x <= hi + eps), axis=1)
+    from hpcevap.geometry.shapes import in_domain_box
+
+    return in_domain_box(scene.config.domain.origin_m, scene.config.domain.size_m, x)
 
 
 def sample_rigids(scene: LoadedScene, launcher: KernelLauncher) -> RigidParticles:

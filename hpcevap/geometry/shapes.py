@@ -19,6 +19,7 @@ from hpcevap.geometry.meshio import read_mesh
 
 __all__ = [
     "DEFAULT_PLANE_THICKNESS_M",
+    "in_domain_box",
     "load_rigid_mesh",
     "plane_frame",
     "plane_thickness",
@@ -31,6 +32,15 @@ top face). 1 cm is a table top or a mirror pane, and at least one air cell at th
 scenes (>= 5 mm), so a plane inside the domain still blocks air; set ``thickness_m`` for anything else."""
 
 _CHUNK = 1 << 21  # point x triangle pairs per NumPy batch: ~100 MB of temporaries
+
+
+def in_domain_box(origin_m: object, size_m: object, x: np.ndarray) -> np.ndarray:
+    """Which points (n, 3) lie inside the domain box, its faces included (a floor exactly on a face stays
+    in despite rounding)."""
+    lo = np.asarray(origin_m, np.float64)
+    hi = lo + np.asarray(size_m, np.float64)
+    eps = 1e-9 * float(np.max(hi - lo))
+    return np.all((x >= lo - eps) & (x <= hi + eps), axis=1)
 
 
 def plane_thickness(rigid: Plane) -> float:

@@ -17,6 +17,8 @@ import numpy as np
 
 from hpcevap.config import LoadedScene
 from hpcevap.config.liquid import FluidBox, FluidCylinder, FluidSphere, LiquidConfig
+from hpcevap.errors import SceneError
+from hpcevap.geometry.shapes import in_domain_box
 from hpcevap.liquid.kernels import cubic_w_np
 
 
@@ -177,11 +179,23 @@ def initial_particles(scene: LoadedScene, cfg: LiquidConfig, h: float) -> Initia
             clearance = cfg.wall_clearance_factor * s
         else:
             clearance = rest_clearance(s, h, rigid_spacing)
-    for block in cfg.blocks:
+    dom = scene.config.domain
+    starts = []
+    for b, block in enumerate(cfg.blocks):
         insets = (None, None)
         if rigids and isinstance(block, FluidBox):
             insets = _face_insets(scene, block, s, clearance)
         x = block_points(block, s, *insets, clearance=clearance)
+        outside = int(np.count_nonzero(~in_domain_box(dom.origin_m, dom.size_m, x)))
+        if outside:
+            # a particle outside the box would be the run's first physical-bound breach, at step 0
+            raise SceneError(
+                f"{outside} of its {len(x)} particles lie outside the domain box (origin_m "
+                f"{list(dom.origin_m)}, size_m {list(dom.size_m)}): a liquid block must lie inside it",
+                file=str(scene.path),
+                key=f"liquid.blocks[{b}]",
+            )
+        starts.append(sum(len(a) for a in xs))
         xs.append(x)
         vs.append(np.broadcast_to(np.asarray(block.velocity_m_s, np.float64), x.shape))
         ts.append(np.full(len(x), block.temperature_K))
@@ -200,5 +214,13 @@ def initial_particles(scene: LoadedScene, cfg: LiquidConfig, h: float) -> Initia
         keep = np.ones(len(x), bool)
         for rigid in rigids:  # 1e-6 s: a first layer placed exactly at the clearance stays
             keep &= signed_distance(rigid, x, scene.directory) >= clearance - 1.0e-6 * s
+        for b, (lo, hi) in enumerate(zip(starts, [*starts[1:], len(x)], strict=True)):
+            if hi > lo and not keep[lo:hi].any():
+                raise SceneError(
+                    f"all {hi - lo} of its particles lie inside a rigid or within the rest clearance "
+                    f"({clearance:.3g} m at particle_spacing_m = {s:g}) of one: no liquid would start",
+                    file=str(scene.path),
+                    key=f"liquid.blocks[{b}]",
+                )
         x, v, t, p = x[keep], v[keep], t[keep], p[keep]
     return InitialState(x, np.ascontiguousarray(v), t, p, clearance)

@@ -11,7 +11,9 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from hpcevap.output.netcdf import CF_CONVENTIONS, write_dataset
+from hpcevap.output.netcdf import global_attributes, write_dataset
+
+AXES = ("x", "y", "z")
 
 
 class FieldWriter:
@@ -20,6 +22,14 @@ class FieldWriter:
         self.out = Path(out_dir) / "fields.nc"
         self.model = model
 
+    def attributes(self) -> dict[str, str]:
+        """The provenance that ``diagnostics.nc`` carries (``global_attributes``), and device and phases."""
+        scene = self.model.scene
+        attrs = global_attributes(scene.config.name, scene.text, scene.sha256, None, what="field snapshots")
+        attrs["device"] = str(self.model.device)
+        attrs["phases"] = " ".join(self.model.phases)
+        return attrs
+
     def snapshot(self, step: int, sim_time: float) -> Path | None:
         parts = [ds for s in self.model.systems if (ds := s.fields()) is not None]
         if not parts:
@@ -27,7 +37,7 @@ class FieldWriter:
         ds = xr.merge(parts, compat="no_conflicts", combine_attrs="drop_conflicts")
         ds = ds.expand_dims(time=np.array([sim_time], dtype=np.float64))
         ds["time"].attrs.update({"standard_name": "time", "long_name": "simulated time", "axis": "T"})
-        ds.attrs.update({"Conventions": CF_CONVENTIONS, "step": step})
+        ds.attrs = {**ds.attrs, **self.attributes(), "step": step}
         self.dir.mkdir(parents=True, exist_ok=True)
         path = self.dir / f"fields_{step:08d}.nc"
         write_dataset(ds, path)
@@ -42,6 +52,9 @@ class FieldWriter:
             with xr.open_dataset(f, decode_times=False) as ds:
                 parts.append(ds.load())
         joined = xr.concat(parts, dim="time", combine_attrs="drop_conflicts")
-        joined.attrs["Conventions"] = CF_CONVENTIONS
+        joined.attrs = {**joined.attrs, **self.attributes()}  # the step differs: dropped by concat
+        for name in AXES:  # the cell-centre coordinates keep their CF attributes whatever concat does
+            if name in joined.coords:
+                joined[name].attrs = {**parts[0][name].attrs, **joined[name].attrs}
         write_dataset(joined, self.out)
         return self.out

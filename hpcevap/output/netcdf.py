@@ -17,19 +17,25 @@ TIME_UNITS = "seconds since 2000-01-01 00:00:00"
 """Simulated time as a CF time coordinate; the reference date is arbitrary (the run starts at it)."""
 
 
-def global_attributes(scene_name: str, scene_text: str, scene_sha256: str, status: str) -> dict[str, str]:
-    return {
+def global_attributes(
+    scene_name: str, scene_text: str, scene_sha256: str, status: str | None, *, what: str = "diagnostics"
+) -> dict[str, str]:
+    """The provenance of every NetCDF file a run writes (``diagnostics.nc``, ``fields.nc``, ``fields/``):
+    version, scene name, text and hash; ``status`` None leaves it out (a field snapshot has none)."""
+    attrs = {
         "Conventions": CF_CONVENTIONS,
-        "title": f"hpcevap diagnostics of scene {scene_name}",
+        "title": f"hpcevap {what} of scene {scene_name}",
         "source": f"hpcevap {__version__}",
         "hpcevap_version": __version__,
         "scene_name": scene_name,
         "scene_text": scene_text,
         "scene_sha256": scene_sha256,
-        "status": status,
         "history": f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')} hpcevap {__version__}",
         "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
     }
+    if status is not None:
+        attrs["status"] = status
+    return attrs
 
 
 def diagnostics_dataset(
@@ -56,13 +62,14 @@ def diagnostics_dataset(
 
 
 def write_dataset(ds: xr.Dataset, path: Path) -> None:
-    """Atomically (re)write ``ds`` as NetCDF-4 with CF time encoding."""
+    """Atomically (re)write ``ds`` as NetCDF-4 with CF time encoding. No float variable gets a
+    ``_FillValue``: coordinates may have no missing values (CF 5), and a NaN in a record is a value."""
     ds = ds.copy()
     # Float seconds with CF time attributes (not a datetime encoding): exact, and decodable by CF readers.
     ds["time"].attrs.update({"units": TIME_UNITS, "calendar": "proleptic_gregorian"})
-    encoding: dict[str, dict] = {"time": {"dtype": "float64"}}
-    for name in ds.data_vars:
+    encoding: dict[str, dict] = {"time": {"dtype": "float64", "_FillValue": None}}
+    for name in ds.variables:
         if ds[name].dtype.kind == "f":
-            encoding[name] = {"_FillValue": None}
+            encoding.setdefault(str(name), {})["_FillValue"] = None
     # built in memory, written by write_bytes: netCDF/HDF5 never meet a full disk themselves (see atomic.py)
     write_bytes(Path(path), netcdf4_bytes(ds, encoding))

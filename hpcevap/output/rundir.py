@@ -48,6 +48,9 @@ RUN_FILES = (
 )
 """What a run (and postprocess) writes in RUN_DIR; ``--overwrite`` replaces these and nothing else.
 ``diagnostics.nc`` comes first: moving it aside first is what lets a restart tell the states apart."""
+RUN_OUTPUTS = tuple(name for name in RUN_FILES if name not in ("budget.png", "fields.png"))
+"""What ``hpcevap run`` itself may write (the PNGs are postprocess's); its ``outputs:`` line lists those
+present."""
 EARLIER_RUN = (COMMIT_NAME, "checkpoint.h5")
 _NO_LOCKS = {errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL}
 

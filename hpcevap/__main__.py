@@ -1,0 +1,7 @@
+"""``python -m hpcevap``: the ``hpcevap`` console script (``hpcevap.cli:main``)."""
+
+import sys
+
+from hpcevap.cli import main
+
+sys.exit(main())
