@@ -51,6 +51,21 @@ def os_reason(exc: OSError) -> str:
     return reason + (f" ({code})" if code else "")
 
 
+def read_input_text(path: object, *, what: str, error: type[UserInputError], file: str) -> str:
+    """The text of a user's input file (scene, sweep spec) as UTF-8, a byte-order mark dropped (some Windows
+    editors write one; TOML forbids it); a refusal is ``error`` with one line: ``cannot read WHAT: ...``."""
+    from pathlib import Path
+
+    try:
+        return Path(str(path)).read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise error(f"cannot read {what}: {os_reason(exc)}", file=file) from None
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"cannot read {what}: not UTF-8 text ({exc.reason} at byte {exc.start})", file=file
+        ) from None
+
+
 class OutputWriteError(Exception):
     """The filesystem refused a write (full, read-only, no permission). The CLI prints one line, exits 74."""
 

@@ -20,7 +20,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from hpcevap.config.scene import SceneConfig
-from hpcevap.errors import SceneError, os_reason
+from hpcevap.errors import SceneError, read_input_text
 
 __all__ = ["LoadedScene", "SceneConfig", "load_scene", "parse_override"]
 
@@ -316,15 +316,7 @@ def load_scene(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) ->
         raise SceneError("scene file does not exist", file=file)
     if not path.is_file():
         raise SceneError("scene path is not a file", file=file)
-    try:
-        # utf-8-sig: a byte-order mark, which some Windows editors write, is dropped (TOML forbids it)
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise SceneError(f"cannot read scene file: {os_reason(exc)}", file=file) from None
-    except UnicodeDecodeError as exc:
-        raise SceneError(
-            f"cannot read scene file: not UTF-8 text ({exc.reason} at byte {exc.start})", file=file
-        ) from None
+    text = read_input_text(path, what="scene file", error=SceneError, file=file)
     data = _parse_toml(text, file=file, what="")
     for item in overrides:
         parts, value = parse_override(item, file=file)

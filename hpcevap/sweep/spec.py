@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from hpcevap.config import LoadedScene, load_scene, parse_override
 from hpcevap.config.base import NonNegativeInt, PositiveFloat, PositiveInt
-from hpcevap.errors import SceneError, UserInputError
+from hpcevap.errors import SceneError, UserInputError, read_input_text
 
 Scalar = float | int | bool | str
 
@@ -269,10 +269,9 @@ def load_spec(path: str | Path) -> SweepSpec:
     file = str(path)
     if not path.is_file():
         raise UserInputError("sweep spec does not exist or is not a file", file=file)
+    text = read_input_text(path, what="sweep spec", error=UserInputError, file=file)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserInputError(f"cannot read sweep spec ({exc.__class__.__name__})", file=file) from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"not valid TOML: {exc}", file=file) from None
     try:

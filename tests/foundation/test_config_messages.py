@@ -17,20 +17,9 @@ from hpcevap.config import load_scene
 from hpcevap.config.air import AirConfig
 from hpcevap.errors import SceneError, UserInputError
 from hpcevap.sweep.spec import load_spec
+from tests.foundation.test_config_errors import BASE
 
 ROOT = Path(__file__).resolve().parents[2]
-
-BASE = """\
-name = "tiny"
-rigid_particle_spacing_m = 0.01
-[domain]
-size_m = [0.2, 0.2, 0.2]
-[time]
-dt_s = 0.01
-steps = 2
-[air]
-cell_size_m = 0.05
-"""
 
 
 def _cli(*args: str) -> str:
