@@ -125,8 +125,9 @@ SLOT = {
     "box_pile": Slot(
         _BOX,
         f"liquid piled on the domain box (more than {100 * ON_BOX_FRACTION:g} % of the particles, put back "
-        "there by the position safeguard: the pressure boundary no longer holds the liquid; a fixed "
-        "time.dt_s above the stable step?)",
+        "there by the position safeguard: the pressure boundary no longer holds the liquid; time.adaptive "
+        "off with a time.dt_s above the stable step, or liquid.particle_spacing_m too coarse for the "
+        "liquid?)",
         "liquid/particle_x",
         True,
         "m from the box",
@@ -504,8 +505,8 @@ class PhysicalBounds:
         return PhysicalBoundError(
             f"liquid held by the position safeguard, not the pressure boundary (boundary_corrections): "
             f"{moved:.0f} corrections in {steps} step(s) of {self.active:.0f} particles, {100 * rate:.3g} % "
-            f"of particle-steps (allowed: {100 * SAFEGUARD_RATE:g} %; a fixed time.dt_s above the stable "
-            f"step?) at {at}"
+            f"of particle-steps (allowed: {100 * SAFEGUARD_RATE:g} %; time.adaptive off with a time.dt_s "
+            f"above the stable step, or liquid.particle_spacing_m too coarse for the liquid?) at {at}"
         )
 
     def watch(
