@@ -37,17 +37,19 @@ if TYPE_CHECKING:
     from hpcevap.simulation import RunResult, Simulation
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are a UserInputError: one line, exit 2, as every bad input."""
+
     def error(self, message: str) -> None:  # one line, no usage dump
         raise UserInputError(f"{self.prog}: {message} (see --help)")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="hpcevap", description="Evaporation and condensation of SPH water coupled to an air grid."
     )
     p.add_argument("--version", action="version", version=f"hpcevap {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     run = sub.add_parser("run", help="run one scene", description="Run one scene and write RUN_DIR outputs.")
     run.add_argument("scene", type=Path, help="scene TOML file")
@@ -457,11 +459,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None, early: _EarlySignals) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["stress"]:  # its own options: hpcevap/validation/stress.py
-        from hpcevap.validation.stress import main as stress_main
-
-        return stress_main(argv[1:])
     try:
+        if argv[:1] == ["stress"]:  # its own options: hpcevap/validation/stress.py
+            from hpcevap.validation.stress import main as stress_main
+
+            return stress_main(argv[1:])
         args = _parser().parse_args(argv)
         if args.command == "run":
             return cmd_run(args, early)

@@ -26,7 +26,6 @@ several lines). Writes ``DIR/stress.json`` and ``DIR/stress_map.png``; exit stat
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -411,7 +410,9 @@ def stress(out: Path, *, size: str = "full", device: str = "cpu", steps: int | N
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="hpcevap stress", description=__doc__.split("\n")[0])
+    from hpcevap.cli import OneLineParser
+
+    ap = OneLineParser(prog="hpcevap stress", description=__doc__.split("\n")[0])
     ap.add_argument(
         "--out", type=Path, required=True, help="directory for runs/, stress.json, stress_map.png"
     )
@@ -435,4 +436,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from hpcevap.cli import main as hpcevap_main  # its one-line errors and exit codes
+
+    raise SystemExit(hpcevap_main(["stress", *sys.argv[1:]]))

@@ -238,3 +238,9 @@ def test_an_unreadable_mask_image_is_a_scene_error(tmp_path: Path, capsys) -> No
         err = _error_lines(capsys.readouterr().err)
         assert len(err) == 1 and "rigid[0].texture.mask_image" in err[0] and "junk.png" in err[0], err
     assert not (tmp_path / "run").exists()
+
+
+def test_stress_without_out_is_one_line(capsys) -> None:
+    assert main(["stress"]) == 2
+    err = _error_lines(capsys.readouterr().err)
+    assert len(err) == 1 and "--out" in err[0] and "hpcevap stress" in err[0], err
