@@ -100,6 +100,12 @@ def cases(size: str = "full") -> list[Case]:
         for f in factors:
             fixed = [f"time.dt_s={f * DEFAULT_DT[scene]:.9g}", "time.adaptive=false"]
             out.append(Case(f"dt {scene} fixed", scene, f"{f:g}x", fixed))
+    # the resolution itself: from the paper's 0.5 mm to a drop of a few particles (3.3 mm radius), whose
+    # support radius exceeds the drop (at 2 mm, PCISPH's unjudged pressures once burst it off its plate)
+    for s in (0.0005, 0.001, 0.0015, 0.002, 0.003):
+        out.append(
+            Case("spacing drop_notex", "drop_notex", f"{1000 * s:g} mm", [f"liquid.particle_spacing_m={s}"])
+        )
     for scene in ("drop_plate", "drop_notex"):
         for c in (0, 25, 50, 100, 150, 200):
             out.append(
@@ -133,6 +139,7 @@ def cases(size: str = "full") -> list[Case]:
         ("inflow humid_channel", "10 m/s"),
         ("texel pool_box", "25 mm"),
         ("pool pool_box", "90 degC"),
+        ("spacing drop_notex", "2 mm"),
     }
     return [c for c in out if (c.family, c.label) in keep]
 
