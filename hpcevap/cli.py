@@ -322,12 +322,12 @@ def execute_run_steps(
     t0 = time.perf_counter()
     model = Model.from_scene(scene, device)  # set-up checks fail here, before anything is written
     setup_s = time.perf_counter() - t0
-    from hpcevap.estimate import estimate, fixed_dt_warning
+    from hpcevap.estimate import estimate, setup_warnings
     from hpcevap.simulation import Simulation
 
-    dt_warning = fixed_dt_warning(model)
-    if dt_warning is not None and is_root():
-        print(f"hpcevap: {dt_warning}", file=sys.stderr)
+    warnings = setup_warnings(model)
+    for warning in warnings if is_root() else []:
+        print(f"hpcevap: {warning}", file=sys.stderr)
 
     tee = _Tee(sys.stdout if talk else None)
     try:
@@ -351,8 +351,7 @@ def execute_run_steps(
         tee.write(f"systems: {', '.join(s.name for s in model.systems) or 'none'}\n")
         tee.write(f"phases: {' -> '.join(model.phases) or 'none'}\n")
         tee.write(f"set-up took {setup_s:.2f} s; output in {out}\n")
-        if dt_warning is not None:
-            tee.write(f"warning: {dt_warning}\n")
+        tee.write("".join(f"{warning}\n" for warning in warnings))
         tee.write("".join(f"{line}\n" for line in estimate(scene, stop_step, stop_time).lines()))
         tee.attach(out / "run.log")
         if resume:

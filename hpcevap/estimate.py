@@ -499,6 +499,30 @@ def check_fits(est: Estimate, device: str, *, file: str, out: Path | None = None
     return warnings
 
 
+SPARSE_LIQUID_PARTICLES = 30
+"""Below this many initial particles a liquid block is a handful of particles whose support radius is as
+large as the block: measured on the CPU (docs/physics.md, "Coarse liquid"), drops of 6, 7 and 19 particles
+were thrown apart whatever the dt, drops of 14 and 32 held; 30 warns about all the failures seen."""
+
+
+def setup_warnings(model) -> list[str]:  # noqa: ANN001
+    """The warnings ``run`` prints before the first step (``warning: ...`` lines)."""
+    return [w for w in (fixed_dt_warning(model), sparse_liquid_warning(model)) if w is not None]
+
+
+def sparse_liquid_warning(model) -> str | None:  # noqa: ANN001
+    """A warning line when the scene's liquid blocks start with fewer than ``SPARSE_LIQUID_PARTICLES``."""
+    liq = model.liquid
+    if liq is None or not 0 < liq.initial_count < SPARSE_LIQUID_PARTICLES:
+        return None
+    s = liq.spacing
+    return (
+        f"warning: the liquid starts with {liq.initial_count} particles (liquid.particle_spacing_m = {s:g}): "
+        f"below {SPARSE_LIQUID_PARTICLES} a drop is smaller than the SPH support and may be thrown apart "
+        "whatever the dt (docs/physics.md, 'Coarse liquid'); refine liquid.particle_spacing_m"
+    )
+
+
 def fixed_dt_warning(model) -> str | None:  # noqa: ANN001
     """A warning line when ``time.adaptive = false`` and ``dt_s`` exceeds a system's stable step at the
     start (the stability map: the liquid then explodes onto the domain box within tens of steps)."""
