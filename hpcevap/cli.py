@@ -137,10 +137,10 @@ def check_setup(scene: LoadedScene) -> None:
     nozzles on the grid), run through the functions set-up calls, on the host: the rigids are sampled into
     CPU arrays, the liquid blocks and the face types are NumPy. A failure is the ``SceneError`` that
     ``run`` raises, naming the scene file."""
-    from hpcevap.errors import SceneError
+    from hpcevap.errors import naming_scene_file
 
     cfg = scene.config
-    try:
+    with naming_scene_file(scene.path):
         if cfg.rigid:
             from hpcevap.geometry.rigids import sample_rigids
             from hpcevap.launch import KernelLauncher
@@ -155,11 +155,6 @@ def check_setup(scene: LoadedScene) -> None:
 
             geom = GridGeometry.from_domain(cfg.domain.origin_m, cfg.domain.size_m, cfg.air.cell_size_m)
             face_types(geom, cfg.air)
-    except SceneError as exc:  # as Model.from_scene words it
-        if exc.file is not None:
-            raise
-        message = str(exc).split(": ", 1)[-1] if exc.key else str(exc)
-        raise SceneError(message, file=str(scene.path), key=exc.key) from None
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 EXIT_USAGE = 2
 """Bad input: a scene, an override, a path, a checkpoint that cannot be resumed, a run directory in use."""
 EXIT_DIVERGED = 3
@@ -25,6 +28,19 @@ class UserInputError(Exception):
 
 class SceneError(UserInputError):
     """A scene file (or an override of it) is malformed."""
+
+
+@contextlib.contextmanager
+def naming_scene_file(path: object) -> Iterator[None]:
+    """Set-up code raises ``SceneError`` with a key but no file (it sees config tables, not files): give
+    such an error the scene file, so that its one line names file and key."""
+    try:
+        yield
+    except SceneError as exc:
+        if exc.file is not None:
+            raise
+        message = str(exc).split(": ", 1)[-1] if exc.key else str(exc)
+        raise SceneError(message, file=str(path), key=exc.key) from None
 
 
 class SimulationDiverged(RuntimeError):

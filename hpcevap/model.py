@@ -75,15 +75,10 @@ class Model:
     def from_scene(cls, scene: LoadedScene, device: str = "cpu") -> Model:
         """Build the systems; a set-up check that fails (a nozzle off the grid, a rigid outside the domain)
         raises ``SceneError`` naming the scene file."""
-        from hpcevap.errors import SceneError
+        from hpcevap.errors import naming_scene_file
 
-        try:
+        with naming_scene_file(scene.path):
             return cls._build(scene, device)
-        except SceneError as exc:
-            if exc.file is not None:
-                raise
-            raise SceneError(str(exc).split(": ", 1)[-1] if exc.key else str(exc), file=str(scene.path),
-                             key=exc.key) from None  # fmt: skip
 
     @classmethod
     def _build(cls, scene: LoadedScene, device: str) -> Model:
