@@ -123,7 +123,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     device = resolve_device(args.device)
     est = estimate(scene)
     warnings = check_fits(est, device, file=str(args.scene))  # before the checks below build any lattice
-    check_setup(scene)
+    warnings += check_setup(scene)
     for warning in warnings:
         print(f"hpcevap: {warning}", file=sys.stderr)
     systems = [n for n in ("air", "liquid", "surface", "exchange") if getattr(scene.config, n) is not None]
@@ -132,14 +132,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def check_setup(scene: LoadedScene) -> None:
+def check_setup(scene: LoadedScene) -> list[str]:
     """The set-up checks of ``Model.from_scene`` (rigids inside the domain, the liquid's initial particles,
     nozzles on the grid), run through the functions set-up calls, on the host: the rigids are sampled into
     CPU arrays, the liquid blocks and the face types are NumPy. A failure is the ``SceneError`` that
-    ``run`` raises, naming the scene file."""
+    ``run`` raises, naming the scene file. Returns the warnings of ``setup_warnings`` that need no model
+    (the liquid's particle count; the stable-dt warning needs the built systems)."""
     from hpcevap.errors import naming_scene_file
+    from hpcevap.estimate import sparse_liquid_warning
 
     cfg = scene.config
+    warnings: list[str] = []
     with naming_scene_file(scene.path):
         if cfg.rigid:
             from hpcevap.geometry.rigids import sample_rigids
@@ -149,12 +152,15 @@ def check_setup(scene: LoadedScene) -> None:
         if cfg.liquid is not None:
             from hpcevap.liquid.initial import initial_particles
 
-            initial_particles(scene, cfg.liquid, cfg.liquid.support_radius_m)
+            x0 = initial_particles(scene, cfg.liquid, cfg.liquid.support_radius_m).x
+            sparse = sparse_liquid_warning(len(x0), cfg.liquid.particle_spacing_m)
+            warnings += [] if sparse is None else [sparse]
         if cfg.air is not None:
             from hpcevap.air.grid import GridGeometry, face_types
 
             geom = GridGeometry.from_domain(cfg.domain.origin_m, cfg.domain.size_m, cfg.air.cell_size_m)
             face_types(geom, cfg.air)
+    return warnings
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -507,17 +507,18 @@ were thrown apart whatever the dt, drops of 14 and 32 held; 30 warns about all t
 
 def setup_warnings(model) -> list[str]:  # noqa: ANN001
     """The warnings ``run`` prints before the first step (``warning: ...`` lines)."""
-    return [w for w in (fixed_dt_warning(model), sparse_liquid_warning(model)) if w is not None]
-
-
-def sparse_liquid_warning(model) -> str | None:  # noqa: ANN001
-    """A warning line when the scene's liquid blocks start with fewer than ``SPARSE_LIQUID_PARTICLES``."""
     liq = model.liquid
-    if liq is None or not 0 < liq.initial_count < SPARSE_LIQUID_PARTICLES:
+    sparse = None if liq is None else sparse_liquid_warning(liq.initial_count, liq.spacing)
+    return [w for w in (fixed_dt_warning(model), sparse) if w is not None]
+
+
+def sparse_liquid_warning(count: int, s: float) -> str | None:
+    """A warning line when the scene's liquid blocks start with ``count`` < ``SPARSE_LIQUID_PARTICLES``
+    particles at spacing ``s`` [m] (``run`` from the model, ``validate`` from the initial particles)."""
+    if not 0 < count < SPARSE_LIQUID_PARTICLES:
         return None
-    s = liq.spacing
     return (
-        f"warning: the liquid starts with {liq.initial_count} particles (liquid.particle_spacing_m = {s:g}): "
+        f"warning: the liquid starts with {count} particles (liquid.particle_spacing_m = {s:g}): "
         f"below {SPARSE_LIQUID_PARTICLES} a drop is smaller than the SPH support and may be thrown apart "
         "whatever the dt (docs/physics.md, 'Coarse liquid'); refine liquid.particle_spacing_m"
     )

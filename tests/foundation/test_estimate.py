@@ -167,18 +167,20 @@ def test_fixed_dt_above_the_stable_step_is_warned() -> None:
 
 def test_a_liquid_of_a_few_particles_is_warned(tmp_path: Path, capsys) -> None:
     """drop_notex at 2.5 mm starts with 6 particles (thrown apart at step 39: docs/physics.md, "Coarse
-    liquid"): run warns once, on stderr and in run.log; at the test resolution's 1 mm (142) it does not."""
+    liquid"): run warns once, on stderr and in run.log, and validate warns too; at 1 mm (142) neither does."""
     from hpcevap.estimate import SPARSE_LIQUID_PARTICLES, sparse_liquid_warning
 
     path = SCENES / "drop_notex.toml"
     coarse = ["air.cell_size_m=0.008", "liquid.particle_spacing_m=0.0025"]
     model = Model.from_scene(load_scene(path, coarse), "cpu")
     assert model.liquid.initial_count == 6 < SPARSE_LIQUID_PARTICLES
-    assert "starts with 6 particles" in sparse_liquid_warning(model)
+    assert "starts with 6 particles" in sparse_liquid_warning(
+        model.liquid.initial_count, model.liquid.spacing
+    )
     fine = Model.from_scene(
         load_scene(path, ["air.cell_size_m=0.008", "liquid.particle_spacing_m=0.001"]), "cpu"
     )
-    assert sparse_liquid_warning(fine) is None
+    assert sparse_liquid_warning(fine.liquid.initial_count, fine.liquid.spacing) is None
     out = tmp_path / "run"
     args = ["run", str(path), "--device", "cpu", "--steps", "1", "--out", str(out)]
     assert main([*args, *(a for o in coarse for a in ("--set", o))]) == 0
@@ -186,3 +188,6 @@ def test_a_liquid_of_a_few_particles_is_warned(tmp_path: Path, capsys) -> None:
     assert len(err) == 1 and err[0].startswith("hpcevap: warning: the liquid")
     log = [ln for ln in (out / "run.log").read_text().splitlines() if "starts with 6 particles" in ln]
     assert len(log) == 1 and log[0].startswith("warning: the liquid")  # one "warning:", not two
+    assert main(["validate", str(path), *(a for o in coarse for a in ("--set", o))]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "starts with 6 particles" in ln]
+    assert len(err) == 1 and err[0].startswith("hpcevap: warning: the liquid")
