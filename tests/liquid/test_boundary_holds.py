@@ -70,6 +70,9 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
     dt_max = scene.config.time.dt_s
     adaptive = fixed_dt is None
     t, step, dts = 0.0, 0, []
+    # mean mechanical energy per unit mass after each step [J kg-1]; the time of the impact; the highest
+    # particle centre from then on [m]
+    energy, impact, risen = [], None, 0.0
     while t < 0.2:  # the fall takes 45 ms; the rest is settling
         if not adaptive:
             dt = fixed_dt
@@ -84,10 +87,24 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
         eps = 1e-6  # float32 positions against the float64 domain faces
         assert np.all(np.abs(x[:, :2]) <= 0.02 + eps), step
         assert np.all((x[:, 2] >= -0.012 - eps) & (x[:, 2] <= 0.028 + eps)), step
-    if not adaptive or block != "single":
-        # Above the force bound (0.48 ms here) SPH splashes, and so does the block even at the adaptive dt
-        # (it rebounds to 2 cm, above the 1 cm it fell from: PCISPH's impact response gains energy, a known
-        # open problem, docs/physics.md); what this test holds is that nothing passed through the plate.
+        v = liq.particle_v.numpy()[:n].astype(np.float64)
+        energy.append((t, 0.5 * (v * v).sum(axis=1).mean() + 9.81 * x[:, 2].mean()))
+        impact = energy[-1] if impact is None and x[:, 2].min() < 2.0 * S else impact
+        risen = risen if impact is None else max(risen, x[:, 2].max())
+    if not adaptive:
+        # Above the force bound (0.48 ms here) SPH splashes (at 4 ms the block's energy rises 8-fold):
+        # what this test holds at a fixed dt is that nothing passed through the plate.
+        return
+    # The impact dissipates: 30 ms after the liquid reaches the plate its mechanical energy stays below
+    # half its value then (measured for the block: 0.118 at the contact, below 0.04 J/kg from 22 ms on; the
+    # single particle comes to rest), and no splashed particle rises to the 10 mm the liquid fell from
+    # (before the PCISPH loop judged its own pressures, the block rebounded to 2 cm; measured since: 9.1 mm
+    # at most).
+    assert impact is not None
+    late = [e for t_e, e in energy if t_e > impact[0] + 0.03]
+    assert max(late) < 0.5 * impact[1], (max(late), impact)
+    assert risen < 0.01, risen
+    if block != "single":
         return
     corrections = int(liq.corrections.numpy()[0])
     v = liq.particle_v.numpy()[:n]

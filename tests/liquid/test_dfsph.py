@@ -196,7 +196,7 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
             z_after = max(z_after, float(x[:, 2].max()))
     if fixed_dt is None:
         # no rebound: after the impact nothing rises above 5 mm (measured: 2.7 mm for the block, 0.5 mm for
-        # the lone particle; PCISPH splashes the block's particles to 2 cm, docs/physics.md)
+        # the lone particle; PCISPH splashes single particles to 9.1 mm, test_boundary_holds.py)
         assert z_after < 5.0 * PLATE_S
 
 
