@@ -4,8 +4,9 @@ hydrostatic, and dropped liquid does not pass through a plate.
 The tank is the `hydrostatic` scene's column (16 layers, 8 cm of water at s = 5 mm, pressure tolerance
 0.01) in a smaller box (8 x 5 columns) whose walls sit at 1.05 s from the outer columns (the rest
 clearance, liquid/initial.py), at nu = 1e-6 and boundary nu = 1e-6, adaptive dt, 0.3 s.
-PCISPH in the same tank (measured): vrms 0.14 m/s at 25 ms growing to 0.74 m/s at 0.21 s (vmax 2.8 m/s),
-the top layer splashing to the domain's lid at 0.12 m: it fails every bound below.
+PCISPH in the same tank (measured): vrms 0.14 m/s at 25 ms growing to 0.82 m/s at 0.21 s (0.74 before
+its loop judged its own pressures), the top layer splashing to the domain's lid at 0.12 m: it fails every
+bound below.
 """
 
 from __future__ import annotations
@@ -112,11 +113,11 @@ def test_deep_column_does_not_gain_energy(tank):
     # The column settles from its lattice start (the first layer moves towards the floor while its pressure
     # builds: the Akinci boundary term pushes with p_i alone, liquid/dfsph.py): measured peak 0.096 m/s rms
     # at 54 ms, then it decays (at most 0.076 m/s after 0.25 s); at nu = 1e-6 nothing damps that settling
-    # motion within 0.3 s. PCISPH: 0.74 m/s. Bounds: 1.5x the measured peak, and no growth after 0.1 s.
+    # motion within 0.3 s. PCISPH: 0.82 m/s. Bounds: 1.5x the measured peak, and no growth after 0.1 s.
     t, vrms = tank["t"], tank["vrms"]
     assert vrms.max() < 0.15
     assert vrms[t > 0.25].max() <= vrms[t < 0.1].max()
-    # the free surface stays within one spacing of its start (PCISPH: 4.5 cm above it)
+    # the free surface stays within one spacing of its start (PCISPH: 4.0 cm above it)
     assert tank["ztop"].max() < (NZ - 1 + 1.05) * S + S
 
 
