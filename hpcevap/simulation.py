@@ -192,7 +192,7 @@ class Simulation:
 
     def write_diagnostics(self, status: str) -> None:
         scene = self.model.scene
-        attrs = global_attributes(scene.config.name, scene.text, scene.sha256, status)
+        attrs = global_attributes(scene, status)
         attrs["device"] = self.model.device
         attrs["phases"] = " ".join(self.model.phases)
         attrs.update(self.attributes)

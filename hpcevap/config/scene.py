@@ -75,6 +75,12 @@ class OutputConfig(Section):
     """Physical-bound monitors (hpcevap.monitors) between diagnostics records as well; 0 = with each
     diagnostics record only (they always run then, at the end and after a restore)."""
 
+    @model_validator(mode="after")
+    def _pictures_have_frames(self) -> OutputConfig:
+        if self.render_images and self.frames_every_steps == 0:
+            raise ValueError("render_images = true draws each frame: it needs frames_every_steps > 0")
+        return self
+
 
 class ThermoConfig(Section):
     saturation_formula: Literal["magnus", "iapws"] = "iapws"

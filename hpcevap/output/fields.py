@@ -25,7 +25,7 @@ class FieldWriter:
     def attributes(self) -> dict[str, str]:
         """The provenance that ``diagnostics.nc`` carries (``global_attributes``), and device and phases."""
         scene = self.model.scene
-        attrs = global_attributes(scene.config.name, scene.text, scene.sha256, None, what="field snapshots")
+        attrs = global_attributes(scene, None, what="field snapshots")
         attrs["device"] = str(self.model.device)
         attrs["phases"] = " ".join(self.model.phases)
         return attrs

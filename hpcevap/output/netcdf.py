@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime as _dt
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import xarray as xr
@@ -13,23 +14,25 @@ from hpcevap import __version__
 from hpcevap.output.atomic import write_bytes
 from postprocess.ncfile import CF_CONVENTIONS, netcdf4_bytes
 
+if TYPE_CHECKING:
+    from hpcevap.config import LoadedScene
+
 TIME_UNITS = "seconds since 2000-01-01 00:00:00"
 """Simulated time as a CF time coordinate; the reference date is arbitrary (the run starts at it)."""
 
 
-def global_attributes(
-    scene_name: str, scene_text: str, scene_sha256: str, status: str | None, *, what: str = "diagnostics"
-) -> dict[str, str]:
+def global_attributes(scene: LoadedScene, status: str | None, *, what: str = "diagnostics") -> dict[str, str]:
     """The provenance of every NetCDF file a run writes (``diagnostics.nc``, ``fields.nc``, ``fields/``):
-    version, scene name, text and hash; ``status`` None leaves it out (a field snapshot has none)."""
+    version, scene name, file, text and hash; ``status`` None leaves it out (a field snapshot has none)."""
     attrs = {
         "Conventions": CF_CONVENTIONS,
-        "title": f"hpcevap {what} of scene {scene_name}",
+        "title": f"hpcevap {what} of scene {scene.config.name}",
         "source": f"hpcevap {__version__}",
         "hpcevap_version": __version__,
-        "scene_name": scene_name,
-        "scene_text": scene_text,
-        "scene_sha256": scene_sha256,
+        "scene_name": scene.config.name,
+        "scene_path": str(Path(scene.path).resolve()),
+        "scene_text": scene.text,
+        "scene_sha256": scene.sha256,
         "history": f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')} hpcevap {__version__}",
         "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
     }

@@ -55,7 +55,10 @@ def select_frames(text: str, count: int) -> list[int]:
             parts = [int(p) if p else None for p in text.split(":")]
             if len(parts) > 3 or (len(parts) == 3 and parts[2] == 0):
                 raise ValueError
-            return list(range(count))[slice(*parts)]
+            picks = list(range(count))[slice(*parts)]
+            if not picks:
+                raise UserInputError(f"selects none of the run's {count} frames", key="--frames")
+            return picks
         picks = [int(p) for p in text.split(",")]
     except ValueError:
         raise UserInputError(
@@ -167,7 +170,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     )
     air = _air_writer(run_dir, out)
     air_files = []
-    from hpcevap.render.vtkhdf import write_series
+    from hpcevap.render.vtkhdf import merge_series
 
     for f in frames:
         png = job.frame(f)
@@ -179,37 +182,34 @@ def cmd_render(args: argparse.Namespace) -> int:
         if air is not None:
             air_files.append((air(f.time, f.step), f.time))
     if air_files:
-        write_series(out / "air.vtkhdf.series", air_files)
+        merge_series(out / "air.vtkhdf.series", air_files)
     gif = job.finish()
     if gif is not None:
         print(f"animation: {gif}")
-    if index is not None:
-        print(f"ParaView: {run_dir / 'frames' / 'particles.vtkhdf.series'}, {out / 'liquid.vtkhdf.series'}")
+    series = [run_dir / "frames" / f"{k}.vtkhdf.series" for k in ("particles", "texels")]
+    series = [p for p in [*series, out / "liquid.vtkhdf.series", out / "air.vtkhdf.series"] if p.is_file()]
+    if series:
+        print(f"ParaView: {', '.join(map(str, series))}")
     sys.stdout.flush()
     return 0
 
 
 def _scene_from_diagnostics(run_dir: Path) -> tuple[Path, list[str]]:
-    """Scene path and overrides from run.log's first line (runs without frames/)."""
-    log = run_dir / "run.log"
-    if log.is_file():
-        for line in log.read_text(encoding="utf-8").splitlines():
-            if ": scene " in line and " (" in line and ") on " in line:
-                path = line.split(" (", 1)[1].rsplit(") on ", 1)[0]
-                break
-        else:
-            path = ""
-    else:
-        path = ""
-    if not path:
-        raise UserInputError("names no scene file (run.log is missing): rerun with frames", file=str(run_dir))
-    overrides = []
+    """Scene file and overrides of a run without frames/, from diagnostics.nc's ``scene_path`` and the
+    ``# --set`` lines of its ``scene_text``."""
     diag = run_dir / "diagnostics.nc"
-    if diag.is_file():
-        import xarray as xr
+    if not diag.is_file():
+        raise UserInputError(
+            "holds neither frames/ nor diagnostics.nc (which names the scene)", file=str(run_dir)
+        )
+    import xarray as xr
 
+    try:
         with xr.open_dataset(diag, decode_times=False) as ds:
-            text = str(ds.attrs.get("scene_text", ""))
-        overrides = [ln[len("# --set ") :] for ln in text.splitlines() if ln.startswith("# --set ")]
-    p = Path(path)
-    return (p if p.is_absolute() else (Path.cwd() / p)), overrides
+            path, text = str(ds.attrs.get("scene_path", "")), str(ds.attrs.get("scene_text", ""))
+    except (OSError, ValueError) as e:
+        raise UserInputError(f"is not a readable NetCDF file ({e})", file=str(diag)) from None
+    if not path:
+        raise UserInputError("names no scene file (no scene_path attribute)", file=str(diag))
+    overrides = [ln[len("# --set ") :] for ln in text.splitlines() if ln.startswith("# --set ")]
+    return Path(path), overrides

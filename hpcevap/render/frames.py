@@ -149,20 +149,43 @@ class FrameWriter:
             write_series(self.dir / "texels.vtkhdf.series", tex)
 
 
-def _read_points(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    with h5py.File(path, "r") as f:
-        root = f["VTKHDF"]
-        return np.array(root["Points"]), {k: np.array(v) for k, v in root["PointData"].items()}
+def _read_points(path: Path, names: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Points and the named point data of a frame file; a missing or damaged one is the user's error."""
+    if not path.is_file():
+        raise UserInputError(f"is missing: frames/{INDEX} lists it", file=str(path))
+    try:
+        with h5py.File(path, "r") as f:
+            root = f["VTKHDF"]
+            x = np.array(root["Points"])
+            data = {k: np.array(root["PointData"][k]) for k in names}
+    except (OSError, KeyError, ValueError) as e:
+        raise UserInputError(f"is not a readable frame file ({e})", file=str(path)) from None
+    if x.ndim != 2 or x.shape[1] != 3 or any(len(v) != len(x) for v in data.values()):
+        raise UserInputError("is not a readable frame file (its arrays disagree in length)", file=str(path))
+    return x, data
 
 
 def read_index(run_dir: Path) -> dict | None:
+    """``frames/frames.json``, checked for what ``read_frames`` reads; None when the run has no frames."""
     index = Path(run_dir) / "frames" / INDEX
     if not index.is_file():
         return None
     try:
-        return json.loads(index.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        raise UserInputError("is not a readable frames index", file=str(index)) from None
+        doc = json.loads(index.read_text(encoding="utf-8"))
+        ok = isinstance(doc, dict) and isinstance(doc["scene_path"], str) and isinstance(doc["frames"], list)
+        ok = ok and isinstance(doc.get("overrides", []), list)
+        for e in doc["frames"] if ok else []:
+            ok = ok and isinstance(e, dict) and isinstance(e["particles"], str)
+            e["step"], e["time"] = int(e["step"]), float(e["time"])
+    except (OSError, ValueError, KeyError, TypeError):
+        ok = False
+    if not ok:
+        raise UserInputError(
+            "is not a readable frames index (a JSON object with scene_path and a list of frames, each with "
+            "step, time and particles; the run writes it)",
+            file=str(index),
+        )
+    return doc
 
 
 def read_frames(run_dir: Path, index: dict, selection: list[int]) -> list[FrameData]:
@@ -171,12 +194,10 @@ def read_frames(run_dir: Path, index: dict, selection: list[int]) -> list[FrameD
     base = Path(run_dir) / "frames"
     for k in selection:
         e = index["frames"][k]
-        x, pd = _read_points(base / e["particles"])
-        f = FrameData(
-            int(e["step"]), float(e["time"]), x, pd["weight"], pd["velocity"], pd["temperature"], pd["mass"]
-        )
+        x, pd = _read_points(base / e["particles"], ("weight", "velocity", "temperature", "mass"))
+        f = FrameData(e["step"], e["time"], x, pd["weight"], pd["velocity"], pd["temperature"], pd["mass"])
         if "texels" in e:
-            tx, td = _read_points(base / e["texels"])
+            tx, td = _read_points(base / str(e["texels"]), ("water_per_area", "body", "fill"))
             f.texel_x, f.texel_water_per_area = tx, td["water_per_area"]
             f.texel_body, f.texel_fill = td["body"], td["fill"]
         out.append(f)

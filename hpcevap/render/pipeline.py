@@ -3,7 +3,8 @@
 ``RenderJob`` holds what does not change between frames (the rigids' triangles and device shapes, the
 camera, the wall correction from each rigid's ``[rigid.wetting]``) and writes under one folder:
 ``liquid_NNNNNNNN.ply`` and ``.vtkhdf``, ``frame_NNNNNNNN.png``, ``liquid.vtkhdf.series``,
-``animation.gif`` (more than one frame) and ``timings.json`` (seconds per frame and stage).
+``animation.gif`` (more than one frame) and ``timings.json`` (seconds per frame and stage of this job's
+frames; the series keeps the frames an earlier job drew).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from hpcevap.render.scene_view import (
     materials,
     rigid_triangles,
 )
-from hpcevap.render.vtkhdf import write_series, write_triangles
+from hpcevap.render.vtkhdf import merge_series, write_triangles
 
 __all__ = ["RenderJob", "correction_for"]
 
@@ -103,15 +104,6 @@ class RenderJob:
         self.lights = default_lights(cfg.name)
         self.written: list[tuple[int, float, Path]] = []
         self.meshes: list[tuple[str, float]] = []
-        series = self.out_dir / "liquid.vtkhdf.series"
-        if series.is_file():  # a resumed run or a second call adds to the frames drawn before
-            try:
-                files = json.loads(series.read_text(encoding="utf-8"))["files"]
-                self.meshes = [
-                    (e["name"], float(e["time"])) for e in files if (self.out_dir / e["name"]).is_file()
-                ]
-            except (OSError, ValueError, KeyError, TypeError):
-                self.meshes = []
         self.timings: list[dict[str, float]] = []
 
     def _camera(self, frame: FrameData) -> Camera:
@@ -171,7 +163,7 @@ class RenderJob:
                 step=frame.step,
             )
             self.meshes = [m for m in self.meshes if m[0] != f"liquid_{tag}.vtkhdf"]
-            self.meshes.append((f"liquid_{tag}.vtkhdf", frame.time))
+            self.meshes.append((f"liquid_{tag}.vtkhdf", frame.time))  # merged with the file's in finish
         cam = self._camera(frame)
         st = self.settings
         if st.ao_distance_m <= 0.0:
@@ -203,7 +195,7 @@ class RenderJob:
 
     def finish_series(self) -> None:
         if self.meshes:
-            write_series(self.out_dir / "liquid.vtkhdf.series", sorted(self.meshes, key=lambda m: m[1]))
+            merge_series(self.out_dir / "liquid.vtkhdf.series", self.meshes)
         doc = json.dumps(
             {"device": self.device, "corrected": self.corrected, "frames": self.timings}, indent=1
         )

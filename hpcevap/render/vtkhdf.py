@@ -26,7 +26,7 @@ import numpy as np
 
 from hpcevap.output.atomic import write_buffered, write_text
 
-__all__ = ["write_image_data", "write_points", "write_series", "write_triangles"]
+__all__ = ["merge_series", "write_image_data", "write_points", "write_series", "write_triangles"]
 
 VERSION = (2, 2)
 
@@ -157,3 +157,25 @@ def write_series(path: Path, entries: list[tuple[str, float]]) -> Path:
 
     write_text(Path(path), json.dumps(doc, indent=1) + "\n")
     return Path(path)
+
+
+def read_series(path: Path) -> list[tuple[str, float]]:
+    """The entries of an existing series file whose files are still beside it; [] for a missing or
+    unreadable one (it is rewritten from what is on disk)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    try:
+        files = json.loads(path.read_text(encoding="utf-8"))["files"]
+        entries = [(str(e["name"]), float(e["time"])) for e in files]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return [(n, t) for n, t in entries if (path.parent / n).is_file()]
+
+
+def merge_series(path: Path, entries: list[tuple[str, float]]) -> Path:
+    """Writes the series of ``entries`` and of the existing file's entries not named among them (a second
+    render of some frames, or a resumed run, keeps the frames drawn before), ordered by time."""
+    names = {n for n, _ in entries}
+    kept = [e for e in read_series(path) if e[0] not in names]
+    return write_series(path, sorted([*kept, *entries], key=lambda e: e[1]))

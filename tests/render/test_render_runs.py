@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import h5py
@@ -210,13 +211,84 @@ def test_vtkhdf_layout(drop_run: Path) -> None:
         assert float(root["FieldData/time"][0]) > 0.0
 
 
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
 def test_render_bad_input(drop_run: Path, tmp_path: Path, capsys) -> None:
     assert main(["render", str(tmp_path / "nothing")]) == 2
     assert main(["render", str(drop_run), "--frames", "7"]) == 2
+    assert main(["render", str(drop_run), "--frames", "5:2"]) == 2  # selects nothing
     assert main(["render", str(drop_run), "--camera", "1,2,3"]) == 2
     assert main(["render", str(drop_run), "--size", "4x4"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("hpcevap: error:") for line in err)
+    assert len(err) == 5 and all(line.startswith("hpcevap: error:") for line in err)
+    assert "selects none of the run's 3 frames" in err[2]
+    # a frame file missing or damaged, an index without frames: the file named, exit 2, nothing written
+    run = tmp_path / "run"
+    frames = run / "frames"
+    damaged = [
+        (lambda: (frames / "particles_00000005.vtkhdf").unlink(), "particles_00000005.vtkhdf: is missing"),
+        (lambda: (frames / "particles_00000010.vtkhdf").write_bytes(b"\x89HDF"), "not a readable frame file"),
+        (
+            lambda: (frames / "frames.json").write_text('{"scene_path": "x.toml"}'),
+            "not a readable frames index",
+        ),
+    ]
+    for damage, says in damaged:
+        shutil.rmtree(run, ignore_errors=True)
+        shutil.copytree(drop_run, run, ignore=shutil.ignore_patterns("render"))
+        damage()
+        before = _tree(run)
+        assert main(["render", str(run), "--device", "cpu", "--size", "16x12", "--samples", "1"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err
+        assert _tree(run) == before
+
+
+def test_render_again_keeps_the_series(drop_run: Path, tmp_path: Path, capsys) -> None:
+    """A second render of some frames keeps the other frames in the ParaView series; the ParaView line
+    names the series files that exist."""
+    out = tmp_path / "render"
+    args = [
+        "render",
+        str(drop_run),
+        "--device",
+        "cpu",
+        "--size",
+        "16x12",
+        "--samples",
+        "1",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    assert main([*args, "--frames", "last"]) == 0
+    names = [f"{k:08d}.vtkhdf" for k in (0, 5, 10)]
+    for kind in ("liquid", "air"):
+        series = json.loads((out / f"{kind}.vtkhdf.series").read_text())
+        assert [e["name"] for e in series["files"]] == [f"{kind}_{n}" for n in names]
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("ParaView:")][-1]
+    listed = line.removeprefix("ParaView: ").split(", ")
+    assert listed == [
+        str(drop_run / "frames" / "particles.vtkhdf.series"),
+        str(drop_run / "frames" / "texels.vtkhdf.series"),
+        str(out / "liquid.vtkhdf.series"),
+        str(out / "air.vtkhdf.series"),
+    ]
+    assert all(Path(p).is_file() for p in listed)
+
+
+def test_a_run_without_frames_renders_from_any_directory(tmp_path: Path, monkeypatch) -> None:
+    """Without frames/ the scene comes from diagnostics.nc's scene_path (absolute), not the path typed."""
+    repo = SCENES.parents[1]
+    monkeypatch.chdir(repo)
+    out = tmp_path / "run"
+    run = ["run", "configs/scenes/drop.toml", "--device", "cpu", "--out", str(out), "--steps", "2", "--quiet"]
+    assert main([*run, *DROP]) == 0
+    monkeypatch.chdir(tmp_path)
+    assert main(["render", str(out), "--device", "cpu", "--size", "16x12", "--samples", "1"]) == 0
+    assert (out / "render" / "frame_00000002.png").is_file()
 
 
 def test_pictures_during_a_run(tmp_path: Path) -> None:
@@ -245,5 +317,15 @@ def test_pictures_during_a_run(tmp_path: Path) -> None:
     ]
     index = json.loads((out / "frames" / "frames.json").read_text())
     assert [e["step"] for e in index["frames"]] == [0, 2, 4]
+    # pictures are drawn of the frames: without them the scene is refused before anything is written
+    bad = [
+        "run",
+        str(SCENES / "drop.toml"),
+        "--out",
+        str(tmp_path / "bad"),
+        "--set",
+        "output.render_images=true",
+    ]
+    assert main(bad) == 2 and not (tmp_path / "bad").exists()
     series = json.loads((out / "render" / "liquid.vtkhdf.series").read_text())
     assert [e["name"] for e in series["files"]] == [f"liquid_{k:08d}.vtkhdf" for k in (0, 2, 4)]
