@@ -311,13 +311,15 @@ def execute_run_steps(
     on_simulation: Callable[[Simulation], None] | None = None,
     stop_requested: Callable[[], bool] | None = None,
     handle_signals: bool = True,
+    label: str | None = None,
 ) -> Generator[None, None, RunResult]:
     """``execute_run`` as a generator that yields after every step (the set-up runs in the first ``next``),
     so that ``hpcevap sweep --pack`` can interleave several instances in one process. ``on_first_record``:
     called once the step-0 record is on disk; ``on_simulation``: given the Simulation before it runs (signal
     forwarding); ``stop_requested``: a SIGTERM the caller caught during the set-up, honoured as if it came
     during the run (checkpoint, interrupted); ``handle_signals`` False: the caller forwards SIGTERM to the
-    Simulation itself (``notice_signal``)."""
+    Simulation itself (``notice_signal``); ``label``: the set-up warnings on stderr name it (a sweep's
+    instance, on whichever rank runs it) instead of coming from rank 0 only."""
     from hpcevap.model import Model
 
     t0 = time.perf_counter()
@@ -327,8 +329,8 @@ def execute_run_steps(
     from hpcevap.simulation import Simulation
 
     warnings = setup_warnings(model)
-    for warning in warnings if is_root() else []:
-        print(f"hpcevap: {warning}", file=sys.stderr)
+    for warning in warnings if is_root() or label is not None else []:
+        print(f"hpcevap: {label + ': ' if label else ''}{warning}", file=sys.stderr)
 
     tee = _Tee(sys.stdout if talk else None)
     try:

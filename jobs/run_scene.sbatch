@@ -48,7 +48,7 @@ elif ((overwrite)); then
   mode=(--overwrite)  # nothing to resume (a SIGTERM during set-up of a run into an empty directory)
 fi
 # Run in the background so that the batch shell receives the signal and passes it on.
-"$hpcevap" run "$scene" --device "${HPCEVAP_DEVICE:-best}" --out "$out" --quiet "${mode[@]}" "${args[@]}" &
+"$hpcevap" run "$scene" --device "${HPCEVAP_DEVICE:-best}" --out "$out" --quiet ${mode[@]+"${mode[@]}"} ${args[@]+"${args[@]}"} &
 pid=$!
 trap 'kill -TERM $pid 2>/dev/null' TERM
 wait $pid; status=$?

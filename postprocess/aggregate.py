@@ -66,6 +66,9 @@ SUMMARIES: dict[str, dict[str, str]] = {
 }
 
 
+COORDINATES = ("instance", "record", "instance_device")
+"""sweep.nc's coordinates besides the swept parameters (``collect``)."""
+
 UNIT_SYMBOLS = {"K": "K", "m": "m", "s": "s", "kg": "kg", "W": "W", "J": "J", "Pa": "Pa", "deg": "degree"}
 """The unit symbols scene keys end with (docs/configuration.md: "units are part of the key names"), as
 UDUNITS writes them; a symbol may carry a power (``m2``, ``m3``, ``s2``)."""
@@ -205,22 +208,33 @@ def _manifest_entries(sweep_dir: Path) -> tuple[dict[str, dict[str, Any]], list[
 
 
 def collect(sweep_dir: Path) -> xr.Dataset:
-    """The aggregate dataset of the complete instances under ``sweep_dir/runs`` (not written)."""
+    """The aggregate dataset of the complete instances under ``sweep_dir/runs`` (not written). With a
+    manifest, only its instances (a run directory of an instance the spec dropped with ``--force`` stays on
+    disk, not in the aggregate), in the spec's order (the manifest's ``index``); an instance whose
+    diagnostics.nc does not open is named in the ``instances_unreadable`` attribute."""
     sweep_dir = Path(sweep_dir)
     entries, names, spec_name = _manifest_entries(sweep_dir)
-    runs = []
+    runs, unreadable = [], []
     for diag in sorted((sweep_dir / "runs").glob("*/diagnostics.nc")):
+        if entries and diag.parent.name not in entries:
+            continue
         try:
             with xr.open_dataset(diag, decode_times=False) as f:
                 ds = f.load()
         except (OSError, ValueError):
-            continue  # a corrupt file: the sweep reruns it; it is not part of the aggregate
+            unreadable.append(diag.parent.name)  # the sweep reruns it; it is not part of the aggregate
+            continue
         if ds.attrs.get("status") != "complete" or "sweep_instance_id" not in ds.attrs:
             continue
         runs.append(ds)
     if not runs:
         raise FileNotFoundError(f"{sweep_dir}: no complete sweep instance under runs/*/diagnostics.nc")
-    runs.sort(key=lambda d: int(d.attrs.get("sweep_instance_index", 0)))
+
+    def order(d: xr.Dataset) -> int:
+        entry = entries.get(str(d.attrs["sweep_instance_id"]), {})
+        return int(entry.get("index", d.attrs.get("sweep_instance_index", 0)))
+
+    runs.sort(key=order)
     params = [json.loads(d.attrs["sweep_parameters"]) for d in runs]
     names = names or list(params[0])
     ids = [str(d.attrs["sweep_instance_id"]) for d in runs]
@@ -275,6 +289,7 @@ def collect(sweep_dir: Path) -> xr.Dataset:
         "time_alignment": ALIGNMENT,
         "instances_total": len(entries) if entries else len(runs),
         "instances_complete": len(runs),
+        "instances_unreadable": " ".join(unreadable),
         "source": runs[0].attrs.get("source", ""),
         "references": runs[0].attrs.get("references", ""),
     }
@@ -312,6 +327,12 @@ def main(argv: list[str] | None = None) -> int:
             f"{path}: {ds.sizes['instance']} complete instances x {ds.sizes['record']} records; "
             f"parameters {ds.attrs['parameters']}"
         )
+        if unreadable := ds.attrs.get("instances_unreadable"):
+            print(
+                f"aggregate: warning: left out, diagnostics.nc unreadable: {unreadable} "
+                "(hpcevap sweep reruns them)",
+                file=sys.stderr,
+            )
     return 0
 
 

@@ -91,7 +91,9 @@ class ThermoConfig(Section):
     """Eq. 12 b: wind coefficient, per m s-1 of air speed; dropped for condensation (Eq. 17)."""
 
 
-_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
+NAME_RULE = "must be a name, not a path: 1 to 100 letters, digits and _ . + -, not starting with . + -"
+"""A scene's or a sweep's ``name``: it names a directory (runs/<name>-<hash>, runs/sweeps/<name>)."""
 
 
 class SceneConfig(Section):
@@ -114,10 +116,8 @@ class SceneConfig(Section):
     @field_validator("name")
     @classmethod
     def _name_is_not_a_path(cls, name: str) -> str:
-        if not _NAME.fullmatch(name):
-            raise ValueError(
-                "must be a name, not a path: 1 to 100 letters, digits and _ . + -, not starting with . + -"
-            )
+        if not NAME_PATTERN.fullmatch(name):
+            raise ValueError(NAME_RULE)
         return name
 
     @model_validator(mode="after")

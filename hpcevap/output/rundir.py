@@ -80,6 +80,64 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+class FileLock:
+    """An exclusive ``flock`` on a file for as long as a process writes what it guards (a run directory,
+    a sweep's manifest); the file holds the holder's host, pid and start. On a filesystem without locks
+    it warns and holds nothing (``locked`` False)."""
+
+    def __init__(self, path: Path, *, busy: str, file: str) -> None:
+        self.path = Path(path)
+        self.busy = busy
+        """The refusal when another process holds it; ``{holder}`` is replaced by the holder's line."""
+        self.file = file
+        self.locked = False
+        self._fd: int | None = None
+
+    def acquire(self) -> FileLock:
+        for _ in range(10):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "one that is starting"
+                os.close(fd)
+                raise RunDirectoryBusy(self.busy.format(holder=holder), file=self.file) from None
+            except OSError as exc:
+                if exc.errno not in _NO_LOCKS:
+                    os.close(fd)
+                    raise
+                print(
+                    f"hpcevap: warning: {self.file}: this filesystem has no file locks; "
+                    "nothing stops a second process from writing here at the same time",
+                    file=sys.stderr,
+                )
+                self._fd = fd
+                return self
+            try:  # the lock file may have been removed (and made again) between our open and our lock
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
+                continue
+            self._fd, self.locked = fd, True
+            stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"host {socket.gethostname()}, pid {os.getpid()}, since {stamp}\n".encode(), 0)
+            return self
+        raise RunDirectoryBusy("the lock file keeps being replaced by another process", file=self.file)
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        fd, self._fd = self._fd, None
+        try:
+            os.ftruncate(fd, 0)
+        except OSError:
+            pass  # a full or read-only disk: the stale holder line is harmless
+        os.close(fd)
+
+
 class RunDirectory:
     """A locked run directory. Use ``acquire``; end with ``close``."""
 
@@ -88,7 +146,7 @@ class RunDirectory:
         self.created = False
         self.locked = False
         self.aside: Path | None = None
-        self._fd: int | None = None
+        self._file_lock: FileLock | None = None
 
     # -- acquire ------------------------------------------------------------------------------------------
     @classmethod
@@ -119,42 +177,12 @@ class RunDirectory:
                 break
 
     def _lock(self) -> None:
-        lock = self.path / LOCK_NAME
-        for _ in range(10):
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "one that is starting"
-                os.close(fd)
-                raise RunDirectoryBusy(
-                    f"another run is writing here ({holder}); wait for it or choose another --out",
-                    file=str(self.path),
-                ) from None
-            except OSError as exc:
-                if exc.errno not in _NO_LOCKS:
-                    os.close(fd)
-                    raise
-                print(
-                    f"hpcevap: warning: {self.path}: this filesystem has no file locks; "
-                    "nothing stops a second run from writing here at the same time",
-                    file=sys.stderr,
-                )
-                self._fd = fd
-                return
-            try:  # the lock file may have been removed (and made again) between our open and our lock
-                same = os.fstat(fd).st_ino == os.stat(lock).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:
-                os.close(fd)
-                continue
-            self._fd, self.locked = fd, True
-            stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"host {socket.gethostname()}, pid {os.getpid()}, since {stamp}\n".encode(), 0)
-            return
-        raise RunDirectoryBusy("the lock file keeps being replaced by another process", file=str(self.path))
+        self._file_lock = FileLock(
+            self.path / LOCK_NAME,
+            busy="another run is writing here ({holder}); wait for it or choose another --out",
+            file=str(self.path),
+        ).acquire()
+        self.locked = self._file_lock.locked
 
     # -- what killed runs leave ---------------------------------------------------------------------------
     def _recover(self) -> None:
@@ -238,16 +266,12 @@ class RunDirectory:
                 others = [p for p in self.path.iterdir() if p.name != LOCK_NAME]
                 if not others:
                     try:  # unlinked while still locked: a run that opened it meanwhile sees another inode
-                        if self._fd is not None:
+                        if self._file_lock is not None:
                             (self.path / LOCK_NAME).unlink(missing_ok=True)
                         self.path.rmdir()
                     except OSError:
                         pass  # another run's lock file is here (it made it, or holds it)
         finally:
-            if self._fd is not None:
-                fd, self._fd = self._fd, None
-                try:
-                    os.ftruncate(fd, 0)
-                except OSError:
-                    pass  # a full or read-only disk: the stale holder line is harmless
-                os.close(fd)
+            if self._file_lock is not None:
+                lock, self._file_lock = self._file_lock, None
+                lock.release()

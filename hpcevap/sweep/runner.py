@@ -20,9 +20,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from hpcevap.errors import EXIT_INCOMPLETE, EXIT_USAGE, SimulationDiverged, UserInputError
+from hpcevap.output.rundir import FileLock
 from hpcevap.sweep.manifest import FORMAT, manifest_name, now, read_manifest, write_manifest
 from hpcevap.sweep.mpi import Ranks, bind_device, device_identity
-from hpcevap.sweep.spec import Instance, Sweep, parse_shard, resolve
+from hpcevap.sweep.spec import Instance, Stop, Sweep, parse_shard, resolve
 
 if TYPE_CHECKING:
     from hpcevap.simulation import Simulation
@@ -76,9 +77,11 @@ def instance_attributes(sweep: Sweep, inst: Instance) -> dict[str, Any]:
     return attrs
 
 
-def inspect(directory: Path, inst: Instance, stop_json: str) -> str:
-    """``complete`` (diagnostics.nc complete, same scene and stop), ``resumable`` (a checkpoint of this
+def inspect(directory: Path, inst: Instance, stop: Stop) -> str:
+    """``complete`` (diagnostics.nc complete, same scene and stop), ``passed`` (a run of this scene that
+    went beyond ``stop``: a shortened stop cannot resume from it), ``resumable`` (a checkpoint of this
     scene), ``corrupt`` (a diagnostics.nc that does not open), or ``none``."""
+    stop_json = json.dumps(stop.model_dump(), sort_keys=True)
     diag = directory / "diagnostics.nc"
     if diag.exists():
         try:
@@ -87,14 +90,16 @@ def inspect(directory: Path, inst: Instance, stop_json: str) -> str:
             with xr.open_dataset(diag, decode_times=False) as ds:
                 ds.load()
                 attrs = dict(ds.attrs)
+                last_step, last_time = int(ds["step"].values[-1]), float(ds["time"].values[-1])
         except Exception:
             return "corrupt"
-        if (
-            attrs.get("status") == "complete"
-            and attrs.get("sweep_scene_sha256") == inst.physics_sha256
-            and attrs.get("sweep_stop") == stop_json
-        ):
-            return "complete"
+        if attrs.get("sweep_scene_sha256") == inst.physics_sha256:
+            if attrs.get("status") == "complete" and attrs.get("sweep_stop") == stop_json:
+                return "complete"
+            if (stop.steps is not None and last_step > stop.steps) or (
+                stop.stop_time_s is not None and last_time > stop.stop_time_s
+            ):
+                return "passed"
     ckpt = directory / "checkpoint.h5"
     if ckpt.exists():
         from hpcevap.output.checkpoint import checkpoint_scene_hash
@@ -138,9 +143,7 @@ def _entry(inst: Instance) -> dict[str, Any]:
 
 def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, str]]]:
     """Rank 0: the manifest to start from and the work list [(id, fresh | resume)], largest cost first."""
-    out = opts.out
-    if out.exists() and not out.is_dir():
-        raise UserInputError("--out exists and is not a directory", file=str(out))
+    out = opts.out  # sweep_lock has made it, a directory
     path = out / manifest_name(opts.shard)
     old = read_manifest(path)
     if old is not None and old.get("spec_sha256") != sweep.sha256 and not opts.force:
@@ -155,7 +158,6 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
     if opts.shard is not None:
         mine = mine[opts.shard[0] :: opts.shard[1]]
     entries_old = old["instances"] if old is not None else {}
-    stop_json = json.dumps(sweep.spec.stop.model_dump(), sort_keys=True)
     manifest: dict[str, Any] = {
         "format": FORMAT,
         "spec": str(sweep.path),
@@ -181,7 +183,7 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
                     reason=f"killed: the process running it died {entry['deaths']} times "
                     "(host out of memory or a crash? see its run.log)",
                 )
-        state = inspect(run_dir(out, inst.id), inst, stop_json)
+        state = inspect(run_dir(out, inst.id), inst, sweep.spec.stop)
         if entry["status"] == "failed" and not opts.retry_failed:
             pass  # stays failed until --retry-failed
         elif state == "complete":
@@ -194,7 +196,9 @@ def plan(sweep: Sweep, opts: Options) -> tuple[dict[str, Any], list[tuple[str, s
                     "resuming from its checkpoint" if action == "resume" else "running it again"
                 )
             entry["status"] = "interrupted" if action == "resume" else "pending"
-            if entry["status"] == "pending" and prev is not None and prev.get("status") == "complete":
+            if state == "passed":
+                entry["reason"] = "ran past the spec's new [stop]; running it again"
+            elif entry["status"] == "pending" and prev is not None and prev.get("status") == "complete":
                 entry["reason"] = f"{state} on disk; running it again"
             work.append((inst.id, action))
         manifest["instances"][inst.id] = entry
@@ -286,6 +290,12 @@ def instance_steps(
     steps = None
     rundir = None
     try:
+        from hpcevap.estimate import check_fits, estimate
+
+        # as `hpcevap run`: refused before anything is allocated (the kernel's OOM killer would take the
+        # whole rank, and the other instances with it); a warning goes to the instance's stderr
+        for warning in check_fits(estimate(inst.scene, stop.steps, stop.stop_time_s), device, file=inst.id):
+            print(f"hpcevap: instance {inst.id}: {warning}", file=sys.stderr)  # as execute_run_steps's
         rundir = RunDirectory.acquire(directory)  # as `hpcevap run`: a second sweep into DIR cannot mix files
         result = yield from execute_run_steps(
             inst.scene,
@@ -300,6 +310,7 @@ def instance_steps(
             attributes=instance_attributes(sweep, inst),
             on_simulation=on_simulation,
             handle_signals=handle_signals,
+            label=f"instance {inst.id}",
         )
         steps, sim_time = result.step, result.time
         if result.status == "complete":
@@ -461,12 +472,27 @@ def _run_instances(
             signal.signal(signal.SIGUSR1, previous)
 
 
+def sweep_lock(out: Path, shard: tuple[int, int] | None) -> FileLock:
+    """Rank 0 holds DIR/.<manifest>.lock for the whole sweep: a second invocation into DIR (a job submitted
+    again while the first still runs) is refused instead of taking the running instances for dead. Each
+    shard of a job array has its own manifest and lock."""
+    if out.exists() and not out.is_dir():
+        raise UserInputError("--out exists and is not a directory", file=str(out))
+    out.mkdir(parents=True, exist_ok=True)
+    return FileLock(
+        out / f".{manifest_name(shard).removesuffix('.json')}.lock",
+        busy="another sweep is running into this directory ({holder}); wait for it or choose another --out",
+        file=str(out),
+    ).acquire()
+
+
 def sweep(opts: Options) -> int:
     ranks = Ranks()
     stop_requested: list[int] = []
+    held: list[FileLock] = []
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: stop_requested.append(signum))
     try:
-        return _sweep(opts, ranks, stop_requested)
+        return _sweep(opts, ranks, stop_requested, held)
     except UserInputError:
         raise  # raised on rank 0 only, after every rank agreed on it (the others return 2)
     except BaseException:
@@ -478,13 +504,18 @@ def sweep(opts: Options) -> int:
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        for lock in held:
+            lock.release()
 
 
-def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int]) -> int:
+def _sweep(opts: Options, ranks: Ranks, stop_requested: list[int], held: list[FileLock]) -> int:
+    """The sweep; rank 0 appends the sweep's lock to ``held`` (released by ``sweep``)."""
     error: str | None = None
     sw: Sweep | None = None
     try:
         sw = resolve(opts.spec)  # every rank resolves (deterministic, milliseconds per instance)
+        if ranks.is_root:
+            held.append(sweep_lock(opts.out, opts.shard))
         start = plan(sw, opts) if ranks.is_root else None
     except UserInputError as exc:
         error, start = str(exc), None

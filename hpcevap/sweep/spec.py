@@ -19,17 +19,20 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hpcevap.config import LoadedScene, load_scene, parse_override
 from hpcevap.config.base import NonNegativeInt, PositiveFloat, PositiveInt
+from hpcevap.config.scene import NAME_PATTERN, NAME_RULE
 from hpcevap.errors import SceneError, UserInputError, read_input_text
 
 Scalar = float | int | bool | str
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
+    """As a scene table (hpcevap.config.base.Section): unknown keys, NaN, Inf and coerced types are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 class Axis(_Strict):
@@ -108,6 +111,7 @@ class Stop(_Strict):
 
 class SweepSpec(_Strict):
     name: str
+    """A name, not a path: the default --out is runs/sweeps/<name>."""
     description: str = ""
     scene: str
     """The base scene, relative to the spec file."""
@@ -118,14 +122,27 @@ class SweepSpec(_Strict):
     repeats: Repeats | None = None
     stop: Stop = Stop()
 
+    @field_validator("name")
+    @classmethod
+    def _name_is_not_a_path(cls, name: str) -> str:
+        if not NAME_PATTERN.fullmatch(name):
+            raise ValueError(NAME_RULE)
+        return name
+
     @model_validator(mode="after")
     def _consistent(self) -> SweepSpec:
         keys = [a.key for a in self.axis]
-        if len(set(keys)) != len(keys):
-            raise ValueError("two axes sweep the same key")
+        twice = sorted({k for k in keys if keys.count(k) > 1})
+        if twice:
+            raise ValueError(f"two axes sweep the same key {twice[0]!r}; allowed: each key in one axis")
         labels = [a.label for a in self.axis]
-        if len(set(labels)) != len(labels) or (self.repeats is not None and "seed" in labels):
-            raise ValueError("axis names must be distinct (and not 'seed' when repeats are given)")
+        twice = sorted({n for n in labels if labels.count(n) > 1})
+        if twice:
+            raise ValueError(f"two axes are named {twice[0]!r}; allowed: distinct axis names")
+        if self.repeats is not None and "seed" in labels:
+            raise ValueError(
+                "an axis is named 'seed', which [repeats] names its seeds; allowed: another name"
+            )
         if self.repeats is not None and "seed" in keys:
             raise ValueError("sweep the seed through [repeats] or an axis, not both")
         if self.combine == "zip" and len({len(a.resolved()) for a in self.axis}) > 1:
@@ -275,7 +292,8 @@ def load_spec(path: str | Path) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"not valid TOML: {exc}", file=file) from None
     try:
-        spec = SweepSpec.model_validate(data)
+        # JSON mode, as load_scene: strict validation takes TOML arrays as tuples; a TOML date is a string
+        spec = SweepSpec.model_validate_json(json.dumps(data, default=str), strict=True)
     except ValidationError as exc:
         key, msg = _one_line(exc)
         raise UserInputError(msg, file=file, key=key) from None
@@ -286,10 +304,40 @@ def load_spec(path: str | Path) -> SweepSpec:
     return spec
 
 
+def reserved_names() -> frozenset[str]:
+    """The names sweep.nc gives its dimensions, coordinates and variables (every diagnostics variable any
+    system writes, the per-instance summaries): an axis named so could not be a coordinate beside them."""
+    import hpcevap.air.saturation_adjustment
+    import hpcevap.air.system
+    import hpcevap.exchange.system
+    import hpcevap.liquid.system
+    import hpcevap.surface.system  # noqa: F401  (the System classes, for their variables)
+    from hpcevap.output.variables import BUDGET_VARIABLES, MONITOR_VARIABLES
+    from hpcevap.system import System
+    from postprocess.aggregate import COORDINATES, SUMMARIES
+
+    names = {"time", *COORDINATES, *BUDGET_VARIABLES, *MONITOR_VARIABLES, *SUMMARIES}
+    classes = [System]
+    while classes:
+        cls = classes.pop()
+        classes += cls.__subclasses__()
+        names |= set(cls.variables)
+    return frozenset(names)
+
+
 def resolve(path: str | Path) -> Sweep:
     """Load a spec and every instance's scene; the first instance the scene refuses is a one-line error."""
     path = Path(path)
     spec = load_spec(path)
+    taken = reserved_names()
+    for i, a in enumerate(spec.axis):
+        if a.label in taken:
+            raise UserInputError(
+                f"{a.label!r} is already a variable or coordinate of sweep.nc; allowed: another name "
+                "(letters, digits and underscores)",
+                file=str(path),
+                key=f"axis.{i}.name",
+            )
     scene_path = (path.parent / spec.scene).resolve()
     if not scene_path.is_file():
         raise UserInputError(f"base scene {spec.scene!r} does not exist", file=str(path), key="scene")

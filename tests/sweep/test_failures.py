@@ -78,6 +78,25 @@ def test_a_diverging_instance_fails_alone(tmp_path: Path, capsys) -> None:
         0.7,
         1e20,
     ]
+    with xr.open_dataset(out / "sweep.nc") as ds:  # 0.6's run stays on disk, not in the aggregate
+        assert list(ds["conductivity"].values) == [0.598, 0.7] and ds.attrs["instances_total"] == 3
+
+
+def test_an_instance_too_large_for_the_device_fails_alone(tmp_path: Path, capsys) -> None:
+    """The memory estimate is checked per instance, as `hpcevap run` does, before anything is allocated:
+    a 0.25 mm air grid (~42 GiB here) is recorded failed with the estimate's line, the other completes
+    (without the check the largest instance ran first and the kernel's OOM killer took the sweep)."""
+    axes = '[[axis]]\nkey = "air.cell_size_m"\nname = "cell"\nvalues = [0.008, 0.00025]\n'
+    spec = write_spec(tmp_path / "spec.toml", axes=axes, steps=3)
+    out = tmp_path / "sweep"
+    done = _in_process(capsys, spec, out)
+    assert done.returncode == 1, done.stdout + done.stderr
+    by_cell = {e["parameters"]["cell"]: e for e in manifest(out)["instances"].values()}
+    big = by_cell[0.00025]
+    assert big["status"] == "failed" and big["exit_status"] == 2, big
+    assert big["reason"].startswith("set-up: ") and "memory estimate" in big["reason"], big["reason"]
+    assert by_cell[0.008]["status"] == "complete"
+    assert not (out / "runs" / big["id"] / "diagnostics.nc").exists()
 
 
 def test_sigterm_then_resume_equals_an_uninterrupted_sweep(tmp_path: Path) -> None:

@@ -143,3 +143,35 @@ def test_sweep_nc_parameters_have_units_from_their_keys(done) -> None:
             "plate_temperature_K": "rigid.0.temperature_K",
             "rh": "air.relative_humidity",
         }
+
+
+def test_a_second_sweep_into_a_running_one_is_refused(done, tmp_path: Path, capsys) -> None:
+    """While a sweep runs into DIR (its rank 0 holds DIR/.sweep.lock), another invocation is refused in one
+    line and leaves the manifest alone (it took the running instances for dead and deleted their runs)."""
+    from hpcevap.sweep.runner import sweep_lock
+
+    spec, out = _copy(done, tmp_path)
+    before = (out / "sweep.json").read_bytes()
+    lock = sweep_lock(out, None)
+    try:
+        assert main(["sweep", str(spec), "--out", str(out), "--device", "cpu"]) == 2
+    finally:
+        lock.release()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "another sweep is running into this directory (host " in err, err
+    assert (out / "sweep.json").read_bytes() == before
+    code, log = _sweep(spec, out)  # once it has ended, the same command runs
+    assert code == 0, log
+
+
+def test_a_shorter_stop_reruns_what_went_past_it(done, tmp_path: Path) -> None:
+    """[stop] steps 3 -> 2 with --force: the 3-step runs cannot be cut back, so each instance runs afresh
+    and ends at step 2 (resumed from its step-3 checkpoint it said "complete" at step 3)."""
+    spec, out = _copy(done, tmp_path)
+    spec.write_text(spec.read_text().replace("steps = 3", "steps = 2"))
+    code, log = _sweep(spec, out, "--force")
+    assert code == 0, log
+    entries = manifest(out)["instances"].values()
+    assert len(ran(log)) == 2 and all(e["status"] == "complete" and e["steps"] == 2 for e in entries), log
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert list(ds["steps"].values) == [2, 2]

@@ -122,16 +122,17 @@ def test_mpi_job_checkpoints_on_sigterm_requeues_and_completes(slurm) -> None:
 
 
 def test_array_shards_then_dependent_aggregation(slurm) -> None:
+    """An array range that does not start at 0 (1-2): task I of the range runs shard I of 2."""
     env, base = slurm
     spec = write_spec(base / "array.toml", axes=PLATE_HUMIDITY, steps=6, name="slurm_array")
     out = base / "array"
-    said = _sh(env, str(JOBS / "submit_sweep.sh"), "array", str(spec), str(out), "--array=0-1", "--gpus=1",
+    said = _sh(env, str(JOBS / "submit_sweep.sh"), "array", str(spec), str(out), "--array=1-2", "--gpus=1",
                f"--output={base}/array-%a.out")  # fmt: skip
     sweep_job, agg_job = said.split()[2].rstrip(","), said.split()[5]
     info = _job(env, agg_job)
     assert info["Dependency"].startswith(f"afterok:{sweep_job}"), info
     done = _wait(env, agg_job, {"COMPLETED", "FAILED", "CANCELLED"})
-    assert done["JobState"] == "COMPLETED", (base / "array-0.out").read_text()
+    assert done["JobState"] == "COMPLETED", (base / "array-1.out").read_text()
     shards = [manifest(out, f"sweep.shard-{i}-of-2.json") for i in range(2)]
     ids = [set(s["instances"]) for s in shards]
     assert ids[0] and ids[1] and not ids[0] & ids[1] and len(ids[0] | ids[1]) == 4  # disjoint, all of them

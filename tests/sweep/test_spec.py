@@ -111,3 +111,42 @@ def test_shards_are_disjoint_and_cover_the_sweep(capsys) -> None:
     for bad in ("3/3", "1", "a/b", "-1/2"):
         with pytest.raises(UserInputError, match="allowed is I/N"):
             parse_shard(bad)
+
+
+@pytest.mark.parametrize(
+    ("change", "says"),
+    [
+        (("steps = 5", "steps = true"), "stop.steps: must be a valid integer (got True)"),
+        (("steps = 5", 'steps = "5"'), "stop.steps: must be a valid integer (got '5')"),
+        (
+            ("steps = 5", 'steps = 5\nwall_time_limit_s = "60"'),
+            "stop.wall_time_limit_s: must be a valid number",
+        ),
+        (("values = [0.1, 0.9]", 'linspace = ["0.1", 0.9, 2]'), "axis.1.linspace.0: must be a valid number"),
+        (
+            ("[stop]", "[repeats]\nseeds = [true]\n[stop]"),
+            "repeats.seeds.0: must be a valid integer (got True)",
+        ),
+        (('name = "t"', 'name = "../../evil"'), "name: must be a name, not a path"),
+        (
+            ('name = "relative_humidity"', 'name = "dt"'),
+            "axis.1.name: 'dt' is already a variable or coordinate",
+        ),
+        (('name = "relative_humidity"', 'name = "time"'), "axis.1.name: 'time' is already a variable"),
+        (('name = "relative_humidity"', 'name = "steps"'), "axis.1.name: 'steps' is already a variable"),
+        (('name = "relative_humidity"', 'name = "plate_temperature_K"'), "two axes are named 'plate_temper"),
+        (
+            ('key = "air.relative_humidity"', 'key = "rigid.0.temperature_K"'),
+            "the same key 'rigid.0.temperat",
+        ),
+    ],
+)
+def test_spec_types_are_strict_and_names_free(tmp_path: Path, capsys, change, says) -> None:
+    """As a scene: no coerced types (a bool or a quoted number is not a count), a name that is not a path,
+    and an axis name sweep.nc does not already use (else aggregation fails after the whole sweep ran)."""
+    spec = _spec(tmp_path, PLATE_HUMIDITY)
+    text = spec.read_text()
+    assert change[0] in text
+    spec.write_text(text.replace(change[0], change[1], 1))
+    err = _error(capsys, spec)
+    assert f"{spec}: " in err and says in err, err
