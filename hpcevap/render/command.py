@@ -133,6 +133,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UserInputError("must be at least 1", key="--samples")
     if not 0.02 <= args.cell <= 2.0:
         raise UserInputError("must be within 0.02 to 2 particle spacings", key="--cell")
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        raise UserInputError("exists and is not a directory", file=str(args.out), key="--out")
     width, height = _size(args.size)
     from hpcevap.render.scene_view import parse_camera
 

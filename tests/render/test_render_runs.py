@@ -221,8 +221,11 @@ def test_render_bad_input(drop_run: Path, tmp_path: Path, capsys) -> None:
     assert main(["render", str(drop_run), "--frames", "5:2"]) == 2  # selects nothing
     assert main(["render", str(drop_run), "--camera", "1,2,3"]) == 2
     assert main(["render", str(drop_run), "--size", "4x4"]) == 2
+    (tmp_path / "a_file").write_text("kept")
+    assert main(["render", str(drop_run), "--out", str(tmp_path / "a_file")]) == 2
+    assert (tmp_path / "a_file").read_text() == "kept"
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 5 and all(line.startswith("hpcevap: error:") for line in err)
+    assert len(err) == 6 and all(line.startswith("hpcevap: error:") for line in err)
     assert "selects none of the run's 3 frames" in err[2]
     # a frame file missing or damaged, an index without frames: the file named, exit 2, nothing written
     run = tmp_path / "run"
