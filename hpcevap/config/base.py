@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
@@ -15,6 +16,20 @@ NonNegativeFloat = Annotated[float, Field(ge=0.0)]
 PositiveInt = Annotated[int, Field(gt=0)]
 NonNegativeInt = Annotated[int, Field(ge=0)]
 Fraction = Annotated[float, Field(ge=0.0, le=1.0)]
+
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
+
+
+def _name_is_not_a_path(name: str) -> str:
+    if not NAME_PATTERN.fullmatch(name):
+        raise ValueError(
+            "must be a name, not a path: 1 to 100 letters, digits and _ . + -, not starting with . + -"
+        )
+    return name
+
+
+Name = Annotated[str, AfterValidator(_name_is_not_a_path)]
+"""A scene's or a sweep's ``name``: it names a directory (runs/<name>-<hash>, runs/sweeps/<name>)."""
 
 TEMPERATURE_MIN_K = ZERO_CELSIUS_K
 """Lowest temperature a scene may set: 0 degC. Water below it would be ice, which is not modelled (the

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import re
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, model_validator
 
 from hpcevap.config.air import AirConfig
 from hpcevap.config.base import (
     DT_MAX_S,
+    Name,
     NonNegativeFloat,
     NonNegativeInt,
     PositiveFloat,
@@ -91,13 +91,8 @@ class ThermoConfig(Section):
     """Eq. 12 b: wind coefficient, per m s-1 of air speed; dropped for condensation (Eq. 17)."""
 
 
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
-NAME_RULE = "must be a name, not a path: 1 to 100 letters, digits and _ . + -, not starting with . + -"
-"""A scene's or a sweep's ``name``: it names a directory (runs/<name>-<hash>, runs/sweeps/<name>)."""
-
-
 class SceneConfig(Section):
-    name: str
+    name: Name
     """A name, not a path: it names the default run directory runs/<name>-<hash>."""
     description: str = ""
     seed: NonNegativeInt = 0
@@ -112,13 +107,6 @@ class SceneConfig(Section):
     liquid: LiquidConfig | None = None
     surface: SurfaceConfig | None = None
     exchange: ExchangeConfig | None = None
-
-    @field_validator("name")
-    @classmethod
-    def _name_is_not_a_path(cls, name: str) -> str:
-        if not NAME_PATTERN.fullmatch(name):
-            raise ValueError(NAME_RULE)
-        return name
 
     @model_validator(mode="after")
     def _couplings_have_their_systems(self) -> SceneConfig:

@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from hpcevap.config import LoadedScene, load_scene, parse_override
-from hpcevap.config.base import NonNegativeInt, PositiveFloat, PositiveInt
-from hpcevap.config.scene import NAME_PATTERN, NAME_RULE
+from hpcevap.config.base import Name, NonNegativeInt, PositiveFloat, PositiveInt
 from hpcevap.errors import SceneError, UserInputError, read_input_text
 
 Scalar = float | int | bool | str
@@ -110,7 +109,7 @@ class Stop(_Strict):
 
 
 class SweepSpec(_Strict):
-    name: str
+    name: Name
     """A name, not a path: the default --out is runs/sweeps/<name>."""
     description: str = ""
     scene: str
@@ -121,13 +120,6 @@ class SweepSpec(_Strict):
     axis: list[Axis] = Field(min_length=1)
     repeats: Repeats | None = None
     stop: Stop = Stop()
-
-    @field_validator("name")
-    @classmethod
-    def _name_is_not_a_path(cls, name: str) -> str:
-        if not NAME_PATTERN.fullmatch(name):
-            raise ValueError(NAME_RULE)
-        return name
 
     @model_validator(mode="after")
     def _consistent(self) -> SweepSpec:
