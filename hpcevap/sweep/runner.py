@@ -638,12 +638,20 @@ def dry_run(spec: Path, shard: str | None, out: Path | None = None, force: bool 
         + (f"{'status':11}  " if status else "")
         + "parameters"
     )
+    reruns = 0
     for order, inst in enumerate(mine):
         params = ", ".join(f"{k}={v}" for k, v in inst.parameters.items())
         state = (entries.get(inst.id) or {}).get("status", "new") if status else ""
+        if state == "complete" and inspect(run_dir(out, inst.id), inst, sw.spec.stop) != "complete":
+            state, reruns = "rerun", reruns + 1  # type: ignore[arg-type]
         print(
             f"{order:5d}  {inst.id:12}  {inst.index:5d}  {inst.cost:10.3g}  "
             + (f"{state:11}  " if status else "")
             + params
+        )
+    if reruns:
+        print(
+            f"rerun: {reruns} instance(s) complete in the manifest but not on disk (missing, unreadable, or "
+            "run to another stop); the real run runs them again"
         )
     return 0

@@ -124,6 +124,13 @@ def test_dry_run_shows_the_manifest_status_and_that_a_changed_spec_is_refused(do
     code, listing = _sweep(spec, out, "--dry-run", "--force")
     assert code == 0 and "refused" not in listing and "with --force the real run keeps the 2" in listing
     assert manifest(out)["instances"].keys() == set(ids)  # a dry run writes nothing
+    # the disk, not only the manifest: a truncated diagnostics.nc is shown as what the real run does to it
+    diag = out / "runs" / ids[0] / "diagnostics.nc"
+    diag.write_bytes(diag.read_bytes()[:100])
+    code, listing = _sweep(spec, out, "--dry-run", "--force")
+    rows = {line.split()[1]: line.split()[4] for line in listing.splitlines() if line.split()[1:2][0] in ids}
+    assert code == 0 and rows == {ids[0]: "rerun", ids[1]: "complete"}, listing
+    assert "rerun: 1 instance(s) complete in the manifest but not on disk" in listing
 
 
 def test_sweep_nc_parameters_have_units_from_their_keys(done) -> None:
