@@ -3,10 +3,11 @@
     python -m postprocess.liquid_profile [--steps 200] [--warmup 100] [--dt 0.00025] [--spacing 0.005]
 
 The setting of ``postprocess.pareto --splishsplash`` (684 particles at 5 mm, fixed dt): after the warm-up,
-every kernel launch (``wp.launch`` and the launcher's recorded ``wp.Launch`` replays) and every hash-grid
-build is timed with this thread's CPU clock (a CPU kernel runs synchronously on the calling thread, so that
-is its cost; the thread clock leaves out time the machine's other work takes the core), and the totals
-are printed per kernel in ms per step beside the whole step's CPU time per particle-step.
+every kernel launch (``wp.launch`` and the launcher's recorded ``wp.Launch`` replays; the step is not
+captured as a graph here, which ``hpcevap run`` does on the CPU too) and every hash-grid build is timed
+with this thread's CPU clock (a CPU kernel runs synchronously on the calling thread, so that is its cost;
+the thread clock leaves out time the machine's other work takes the core), and the totals are printed per
+kernel in ms per step beside the whole step's CPU time per particle-step.
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ def profile(steps: int, warmup: int, dt: float, spacing: float) -> tuple[dict[st
 
     over = [f"liquid.particle_spacing_m={spacing}", f"time.dt_s={dt}", "time.adaptive=false"]
     model = Model.from_scene(load_scene(SCENE, over), "cpu")
-    solver = SolverCoupled(model)
+    # launch by launch: a captured step (Warp captures graphs on the CPU too) replays without wp.launch,
+    # and this profile would book every kernel as "Python between launches"
+    solver = SolverCoupled(model, use_graph=False)
     for _ in range(warmup):
         solver.step(dt)
     acc: dict[str, float] = defaultdict(float)

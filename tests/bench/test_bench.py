@@ -68,3 +68,14 @@ def test_unknown_scene_is_one_line_and_exit_2(capsys) -> None:
     assert main(["bench", "no_such_scene", "--device", "cpu"]) == 2
     err = capsys.readouterr().err.strip()
     assert "no_such_scene" in err and "humid_box" in err and len(err.splitlines()) == 1
+
+
+def test_liquid_profile_books_the_step_to_its_kernels() -> None:
+    """postprocess.liquid_profile times each kernel launch: with the step captured as a graph (which Warp
+    does on the CPU too) no launch went through wp.launch and the whole step was "Python between launches"."""
+    from postprocess.liquid_profile import profile
+
+    acc, total, n, iterations = profile(steps=3, warmup=1, dt=0.00025, spacing=0.005)
+    assert n == 684 and iterations >= 1
+    assert {"build_density_kernel", "pcisph_pressure_kernel", "move_kernel"} <= acc.keys(), sorted(acc)
+    assert 0.0 < sum(acc.values()) <= total
