@@ -1,10 +1,15 @@
-"""A droplet of 8 particles on sca_logo's mirror (surface tension and adhesion on) falls and rests there.
+"""A droplet of 8 particles on sca_logo's mirror (surface tension and adhesion on) falls and stays there.
 
 PCISPH's first iterations on this droplet overshoot: cohesion pulls its 8 particles together, the first
 pressure it builds predicts a jump of ~1.2 h (0.7 mm) into the mirror. Its densities at those predicted
 positions must count the mirror's particles near x*, which the neighbour lists of x leave out beyond their
 skin (hpcevap/liquid/neighbor_list.py); when they were missed, the droplet burst at 0.3-0.5 m/s within 20
 steps and left the mirror.
+
+8 particles are below the SPH support (docs/physics.md, "Coarse liquid"; run warns below 30): the pressure
+that stops cohesion's collapse (63 Pa at step 6) pushes them apart beyond h, where cohesion no longer acts,
+and they end as single particles on the mirror (8.3 mm wide, max density 0.97 rho0). Before the PCISPH loop
+judged its own pressures the collapse met a zero pressure and the droplet stayed at 1.4-1.9 rho0.
 """
 
 from __future__ import annotations
@@ -34,8 +39,9 @@ def test_sca_logo_droplet_rests_on_the_mirror() -> None:
         assert c["particles"] == 8 and c["on_plane"] == 8 and c["inside_rigid"] == 0, c
         # it only falls and spreads: never above the block it starts in (a burst threw it 10 mm up)
         assert c["z_max"] < block_top, c
-    # It fell 1.8 mm (free-fall speed 0.19 m/s) and lands within ~20 ms; after 50 ms friction (boundary
-    # viscosity 1e-4 m2/s) has it at ~0.01 m/s (0.0086 before the lists and with them). A droplet that
-    # burst moves at 0.16-0.5 m/s then (lists without the grid search of a prediction beyond the skin).
-    assert v.max() < 0.05, v
+    # It fell 1.8 mm (free-fall speed 0.19 m/s) and lands within ~20 ms; after 50 ms its particles move at
+    # 0.048 m/s at most (pushed apart at the collapse, slowed by the boundary friction, 1e-4 m2/s). A droplet
+    # that burst moves at 0.16-0.5 m/s then (lists without the grid search of a prediction beyond the skin):
+    # the bound lies between, twice the measured.
+    assert v.max() < 0.1, v
     print(f"sca_logo droplet after {d['steps']} steps: |v|max {v.max():.4f} m/s, z {d['checks'][-1]}")
