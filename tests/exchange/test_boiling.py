@@ -111,10 +111,10 @@ def test_boiling_launches_only_with_liquid_evaporation_and_latent_heat(off):
 
 
 def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
-    """drop_notex at test resolution (14 particles, 16^3 cells, plate fixed at 423.15 K), the drop started
-    just below T_b so that it reaches it within the test: 200 steps of 4 ms. Removal of light particles is
-    off (it pays part of its latent heat from the air: a different account); merges and redistribution
-    conserve m C T and stay on.
+    """drop_notex at test resolution (142 particles of 1 mm, 16^3 cells, plate fixed at 423.15 K), the drop
+    started just below T_b so that it reaches it within the test: 200 steps of 4 ms. Removal of light
+    particles is off (it pays part of its latent heat from the air: a different account); merges and
+    redistribution conserve m C T and stay on.
 
     Energy of the liquid, E = sum m C T: heat in (from the plate by Eq. 9 conduction in the liquid step, and
     from the air by Eqs. 13-15) = change of E + the enthalpy the vapour took, sum dm (C T + L), with T and L
@@ -172,10 +172,10 @@ def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
 
     d = x.diagnostics()
     boiled, evaporated = d["boiled_mass_total"], d["evaporated_mass_total"]
-    # It boils (measured: 4.1e-7 kg boiled, 5.3e-7 kg by Eq. 12, of 1.1e-4 kg of drop; heat in 1.46 J).
+    # It boils (measured: 1.6e-6 kg boiled, 3.0e-6 kg by Eq. 12, of 1.39e-4 kg of drop; heat in 4.25 J).
     assert boiled > 1e-7 and evaporated > boiled
     assert hottest <= t_b + FLOAT32_ULP_373K  # a merge of two particles at T_b may round up one ulp
-    assert mass_error < 1e-14  # float64 round-off of the sums (measured 6e-16)
+    assert mass_error < 1e-14  # float64 round-off of the sums (measured 3e-16)
     heat_in = from_plate + from_air
     change = energy() - e0
     out = vapour_enthalpy["exchange.particle_evaporation"] + vapour_enthalpy["exchange.boil"]

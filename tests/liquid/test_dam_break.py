@@ -50,7 +50,8 @@ def test_front_starts_at_a_and_advances_monotonically(run):
 
 def test_front_follows_martin_moyce(run):
     # Coarse (a = 10 spacings, quasi-2-D): within 15 % of the experiment for 0.8 <= T <= 3.1. Measured
-    # +5 % at T = 1.4 and ~+10 % by T = 3: SPH surges lead the experiment, whose gate took time to lift.
+    # ahead of it everywhere: +9.0 % at T = 1.2 (the worst), +8.2 % at T = 1.4, +5.3 % at T = 3.1, 6.2 % rms;
+    # SPH surges lead the experiment, whose gate took time to lift.
     _, T, Z, *_ = run
     ref = MARTIN_MOYCE[MARTIN_MOYCE[:, 0] >= 0.8]
     sim = np.interp(ref[:, 0], T, Z)

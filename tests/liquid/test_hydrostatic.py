@@ -47,8 +47,8 @@ def test_start_up_state_is_at_rest_density(run):
 
 def test_density_error_under_tolerance(run):
     # Every step that converged before the iteration cap has a mean compression below the tolerance (the
-    # solver's own stopping rule, read back from the device); it must converge in most steps (measured: 241
-    # of 250 at tolerance 1e-4, mean 12 iterations; median worst-particle compression 0.16 %).
+    # solver's own stopping rule, read back from the device); it must converge in most steps (measured: 247
+    # of 250 at tolerance 1e-4, mean 11.8 iterations; median worst-particle compression 0.154 %).
     scene, liq, _, diags, *_ = run
     tol = scene.config.liquid.pressure_tolerance
     cap = scene.config.liquid.pressure_max_iterations
@@ -62,7 +62,7 @@ def test_density_error_under_tolerance(run):
 def test_pressure_is_hydrostatic(run):
     # Time-averaged over 0.15 s, the pressure below the surface layer grows linearly with depth with slope
     # rho0 g. A few percent: the column still breathes (PCISPH is as stiff as its tolerance) and the
-    # SPH surface sits half a spacing above the top particles. Measured: slope +3.5 %, rms residual 4.3 % of
+    # SPH surface sits half a spacing above the top particles. Measured: slope +7.2 %, rms residual 3.9 % of
     # the bottom pressure (particle-level pressure noise that the 0.15 s average does not remove).
     scene, liq, _, _, p, z, *_ = run
     g = abs(scene.config.domain.gravity_m_s2[2])
@@ -71,7 +71,7 @@ def test_pressure_is_hydrostatic(run):
     sel = (depth > 1.5 * s) & (z > 2.0 * s)  # below the surface layer, above the floor layer
     slope, intercept = np.polyfit(depth[sel], p[sel], 1)
     # With the layered boundary (two layers of Akinci particles; one layer let drops through) the slope is
-    # +6.6 % (it was +3.5 % with one layer): the walls' first fluid layer sits at 1.026 rho0.
+    # +7.2 % (+3.5 % with one layer): the walls' first fluid layer sits at 1.026 rho0.
     assert slope == pytest.approx(liq.liquid_density * g, rel=0.08)
     resid = p[sel] - (slope * depth[sel] + intercept)
     assert np.sqrt(np.mean(resid**2)) < 0.06 * p[sel].max()
