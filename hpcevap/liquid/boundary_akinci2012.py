@@ -4,10 +4,13 @@ SPH").
 A boundary particle b stands for the volume V_b = 1 / sum_k W_bk of its rigid-rigid neighbourhood (their
 Eq. 4), so that densely sampled regions do not over-count; its contribution to the density of a liquid
 particle is psi_b W_ib with psi_b = rho0 V_b (their Eq. 5). Pressure pushes with
--psi_b (p_i + p_b) / rho0^2 grad W_ib: their Eq. 10 in the symmetric form of the fluid term, with the
-boundary pressure mirrored, p_b = p_i (as in Koschier et al. 2019, SPH tutorial). Measured in the
-hydrostatic tank: with the single p_i / rho0^2 term the bottom layer needs 1.6x the hydrostatic pressure to
-hold the column and the interior slope is 10 % steep; mirrored, the profile is within ~2 % of rho0 g depth.
+-psi_b p_i / rho0^2 grad W_ib, their Eq. 10 (PCISPH and DFSPH alike): the transpose of the boundary's
+share of the density constraint, so that the pressure does no net work on a motion that keeps the density.
+The mirrored form, -psi_b (p_i + p_b) / rho0^2 grad W_ib with p_b = p_i (Koschier et al. 2019), pushes
+twice as hard and does such work: under PCISPH the dam break's kinetic energy reached 1.35x the potential
+energy it had released after 0.15 s, and an 8 cm column at water's viscosity climbed 4 cm out of its tank.
+With Akinci's term the columns next to a wall carry ~1.55x rho0 g depth (the first layer must hold what the
+single term gives it), while the interior is within 2 % of rho0 g depth (tests/liquid/test_hydrostatic.py).
 Friction is their Eq. 11 artificial viscosity, acting only while the particle approaches the boundary
 (min(v_ib . x_ib, 0)), with the coefficient written as a kinematic viscosity (2 (d + 2) nu, Monaghan 2005).
 Rigids are static: psi is computed once.

@@ -16,8 +16,8 @@ pressure, which is DFSPH's loop (their Algorithm 1) entered after its position u
 
 Pressure acceleration, liquid masses m_j = w_j m_base (paper §4.1) and Akinci 2012 boundary psi_b:
     a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib.
-The boundary term has coefficient 1 (Akinci's own p_i / rho0^2 term, as in SPlisHSPlasH), not the mirrored
-p_b = p_i of PCISPH here (coefficient 2): with 1 the pressure force is the transpose of the operator the
+The boundary term has coefficient 1 (Akinci's own p_i / rho0^2 term, as in SPlisHSPlasH and PCISPH here),
+not the mirrored p_b = p_i (coefficient 2): with 1 the pressure force is the transpose of the operator the
 solver constrains (the same D rho / Dt, whose boundary term has psi_b once), so pressure does no net work
 on a divergence-free motion. With 2 it does, at every wall, and the resting tank at water's viscosity gained
 kinetic energy steadily (docs/physics.md); the price is a higher pressure in the first layer at a wall.

@@ -179,13 +179,15 @@ def pcisph_pressure_accel_kernel(
     solver_error: wp.array(dtype=float),
     particle_pressure_out: wp.array(dtype=float),
 ):
-    """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b 2 p_i / rho0^2 grad W_ib (symmetric:
-    momentum-conserving between liquid particles, Akinci 2012 with p_b = p_i), with the gradients at x of
-    the neighbour lists: -p_i / rho0^2 (sum_j m_j grad W_ij + 2 sum_b psi_b grad W_ib) - sum_j p_j / rho0^2
-    m_j grad W_ij. Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the
-    next move (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The
-    largest |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it), and
-    p_i to ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
+    """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib (symmetric,
+    momentum-conserving between liquid particles; Akinci 2012's own boundary term, p_i / rho0^2 once: the
+    transpose of the boundary's part of the density the solver constrains, so the pressure does no net work
+    on a motion that keeps the density; boundary_akinci2012.py), with the gradients at x of the neighbour
+    lists: -p_i / rho0^2 (sum_j m_j grad W_ij + sum_b psi_b grad W_ib) - sum_j p_j / rho0^2 m_j grad W_ij.
+    Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the next move
+    (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The largest
+    |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it), and p_i to
+    ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
     p_j are read from ``particle_pressure`` only, so the copy does not race)."""
     i = wp.tid()
     xi = particle_x[i]
@@ -197,7 +199,7 @@ def pcisph_pressure_accel_kernel(
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
     particle_pressure_out[i] = particle_pressure[i]
     dpi = particle_pressure[i] * inv_rho2
-    a = -dpi * (nl.grad_sum[i] + 2.0 * nl.boundary_grad_sum[i])
+    a = -dpi * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
     for k in range(nl.liquid_count[i]):
         s = k * nl.capacity + i
         a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]

@@ -21,6 +21,14 @@ def run():
     times, fronts = [0.0], [liq.front_position()]
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     stopped_at = None
+    mass = liq.particle_mass.numpy()[:n].astype(np.float64)
+
+    def energies() -> tuple[float, float]:  # kinetic and potential energy [J]
+        x, v = liq.particle_x.numpy()[:n].astype(np.float64), liq.particle_v.numpy()[:n].astype(np.float64)
+        return 0.5 * float(mass @ (v * v).sum(axis=1)), g * float(mass @ x[:, 2])
+
+    e0 = energies()
+    energy = []  # (kinetic, potential released) every 10 steps
     while t < 0.3:
         if k % scene.config.time.adaptive_every_steps == 0:  # what the Simulation does with adaptive = true
             dt = min(scene.config.time.dt_s, liq.max_stable_dt())
@@ -32,11 +40,13 @@ def run():
             lo, hi = np.minimum(lo, x.min(0)), np.maximum(hi, x.max(0))
             times.append(t)
             fronts.append(liq.front_position())
+            kinetic, potential = energies()
+            energy.append((kinetic, e0[1] - potential))
             if liq.should_stop():
                 stopped_at = t
                 break
     T = np.asarray(times) * np.sqrt(2.0 * g / A)
-    return liq, T, np.asarray(fronts) / A, lo, hi, stopped_at
+    return liq, T, np.asarray(fronts) / A, lo, hi, stopped_at, np.asarray(energy)
 
 
 def test_front_starts_at_a_and_advances_monotonically(run):
@@ -60,10 +70,22 @@ def test_front_follows_martin_moyce(run):
 
 
 def test_no_leak_and_stops_at_far_wall(run):
-    liq, _, _, lo, hi, stopped_at = run
+    liq, _, _, lo, hi, stopped_at, _ = run
     q = 0.25 * liq.spacing  # tank inner faces: x = 0, 0.3; y = 0, 0.026; z = 0
     assert lo[0] > q and lo[1] > q and lo[2] > q
     assert hi[0] < 0.3 - q and hi[1] < 0.026 - q
     assert liq.diagnostics()["particle_count"] == liq.initial_count
     assert stopped_at is not None  # should_stop(): front reached stop_when_front_reaches_m = 0.295 m
     assert liq.front_position() >= 0.295
+
+
+def test_the_collapse_gains_no_energy(run):
+    # Energy: the column's kinetic energy can only come from the potential energy it releases (viscosity
+    # and the boundary friction take some away). With the boundary pressure mirrored (p_b = p_i, twice
+    # Akinci's term) it did net work on the liquid: kinetic energy 1.35x the potential released after
+    # 0.15 s. With Akinci's own term, the transpose of the density constraint (liquid/pcisph.py): measured
+    # 0.93-0.99x throughout. 1 % for the float32 positions and the released energy's start near zero.
+    *_, energy = run
+    kinetic, released = energy[:, 0], energy[:, 1]
+    late = released > 0.1 * released.max()
+    assert np.all(kinetic[late] <= 1.01 * released[late]), np.round(kinetic[late] / released[late], 3)

@@ -21,7 +21,7 @@ def run():
     liq.update_density()  # densities of the start-up state
     rho_start = liq.particle_density.numpy()[:n].copy()
     dt = scene.config.time.dt_s
-    diags, p_sum, z_sum, count = [], np.zeros(n), np.zeros(n), 0
+    diags, p_sum, x_sum, count = [], np.zeros(n), np.zeros((n, 3)), 0
     xmin = np.full(3, np.inf)
     xmax = np.full(3, -np.inf)
     for k in range(STEPS):
@@ -31,9 +31,10 @@ def run():
         xmin, xmax = np.minimum(xmin, x.min(0)), np.maximum(xmax, x.max(0))
         if k >= AVERAGE_FROM:
             p_sum += liq.particle_pressure.numpy()[:n]
-            z_sum += x[:, 2]
+            x_sum += x
             count += 1
-    return scene, liq, rho_start, diags, p_sum / count, z_sum / count, xmin, xmax
+    x_mean = x_sum / count
+    return scene, liq, rho_start, diags, p_sum / count, x_mean[:, 2], x_mean, (xmin, xmax)
 
 
 def test_start_up_state_is_at_rest_density(run):
@@ -60,27 +61,31 @@ def test_density_error_under_tolerance(run):
 
 
 def test_pressure_is_hydrostatic(run):
-    # Time-averaged over 0.15 s, the pressure below the surface layer grows linearly with depth with slope
-    # rho0 g. A few percent: the column still breathes (PCISPH is as stiff as its tolerance) and the
-    # SPH surface sits half a spacing above the top particles. Measured: slope +7.2 %, rms residual 3.9 % of
-    # the bottom pressure (particle-level pressure noise that the 0.15 s average does not remove).
-    scene, liq, _, _, p, z, *_ = run
+    # Time-averaged over 0.15 s, in the columns more than 2.5 s from every wall (out of the boundary's
+    # reach, h = 2 s), below the surface layer and above the floor layer, the pressure grows linearly with
+    # depth with slope rho0 g. Measured: +1.6 %, rms residual 4.3 % of the bottom pressure (the column still
+    # breathes: PCISPH is as stiff as its tolerance). The columns next to a wall sit at ~1.55 rho0 g depth:
+    # Akinci's boundary term pushes with p_i / rho0^2 (liquid/pcisph.py), so the first layer carries more;
+    # checked as such, as for DFSPH (tests/liquid/test_dfsph.py).
+    scene, liq, _, _, p, z, x, _ = run
     g = abs(scene.config.domain.gravity_m_s2[2])
     s = liq.spacing
     depth = z.max() - z
+    wall = np.minimum(np.minimum(x[:, 0], 0.096 - x[:, 0]), np.minimum(x[:, 1], 0.046 - x[:, 1]))
     sel = (depth > 1.5 * s) & (z > 2.0 * s)  # below the surface layer, above the floor layer
-    slope, intercept = np.polyfit(depth[sel], p[sel], 1)
-    # With the layered boundary (two layers of Akinci particles; one layer let drops through) the slope is
-    # +7.2 % (+3.5 % with one layer): the walls' first fluid layer sits at 1.026 rho0.
-    assert slope == pytest.approx(liq.liquid_density * g, rel=0.08)
-    resid = p[sel] - (slope * depth[sel] + intercept)
-    assert np.sqrt(np.mean(resid**2)) < 0.06 * p[sel].max()
+    inner = sel & (wall > 2.5 * s)
+    slope, intercept = np.polyfit(depth[inner], p[inner], 1)
+    assert slope == pytest.approx(liq.liquid_density * g, rel=0.05)
+    resid = p[inner] - (slope * depth[inner] + intercept)
+    assert np.sqrt(np.mean(resid**2)) < 0.06 * p[inner].max()
+    outer = sel & (wall < 1.5 * s)
+    assert 1.2 < np.median(p[outer] / (liq.liquid_density * g * (depth[outer] + 0.5 * s))) < 1.8
 
 
 def test_no_particle_leaves_or_penetrates(run):
     # Tank inner faces at x = 0, 0.096, y = 0, 0.046, z = 0: every particle stays inside, and no closer to a
     # wall than a quarter spacing (the boundary pressure keeps them near the 1.1 s rest clearance).
-    _, liq, _, diags, _, _, xmin, xmax = run
+    _, liq, _, diags, _, _, _, (xmin, xmax) = run
     q = 0.25 * liq.spacing
     assert np.all(xmin > q)
     assert xmax[0] < 0.096 - q and xmax[1] < 0.046 - q
