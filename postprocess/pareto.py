@@ -18,7 +18,8 @@ Cases and references:
 - ``liquid_heat``: SPH heat conduction (Cleary & Monaghan 1999, paper Eq. 9) between a hot and a cold slab
   against the erfc solution (tests/liquid/test_heat.py), max error [K] of the 60 K step after 3 s.
 - ``hydrostatic``: the resting tank (configs/scenes/hydrostatic.toml), relative error of the time-averaged
-  pressure slope dp/d(depth) against rho0 g (tests/liquid/test_hydrostatic.py). Shipped: 5 mm, 1 ms.
+  pressure slope dp/d(depth) against rho0 g in the columns more than 2.5 spacings from the walls
+  (tests/liquid/test_hydrostatic.py). Shipped: 5 mm, 1 ms.
 - ``dam_break``: the surge front against Martin & Moyce (1952) (hpcevap/validation/martin_moyce.py), rms
   relative error for T >= 0.8. Shipped: 5 mm, dt_s = 0.5 ms (the adaptive dt's upper bound).
 
@@ -212,7 +213,9 @@ def case_hydrostatic(device: str) -> list[Row]:
         n = liq.initial_count
         g = abs(scene.config.domain.gravity_m_s2[2])
         steps, settle = round(0.25 / dt), round(0.1 / dt)  # average over 0.1-0.25 s, as the test does
-        p_sum, z_sum = np.zeros(n), np.zeros(n)
+        p_sum, x_sum = np.zeros(n), np.zeros((n, 3))
+        x0 = liq.particle_x.numpy()[:n].astype(np.float64)
+        lo, hi = x0.min(0) - liq.wall_clearance, x0.max(0) + liq.wall_clearance  # the tank's inner faces
         wall = 0.0
         for k in range(steps):
             t0 = time.perf_counter()
@@ -221,10 +224,13 @@ def case_hydrostatic(device: str) -> list[Row]:
             wall += time.perf_counter() - t0
             if k >= settle:
                 p_sum += liq.particle_pressure.numpy()[:n]
-                z_sum += liq.particle_x.numpy()[:n, 2]
-        p, z = p_sum / (steps - settle), z_sum / (steps - settle)
-        depth = z.max() - z
-        sel = (depth > 1.5 * s) & (z > 2.0 * s)
+                x_sum += liq.particle_x.numpy()[:n]
+        p, x = p_sum / (steps - settle), x_sum / (steps - settle)
+        z, depth = x[:, 2], x[:, 2].max() - x[:, 2]
+        to_wall = np.minimum(x[:, :2] - lo[:2], hi[:2] - x[:, :2]).min(axis=1)
+        # the interior columns, out of the walls' reach (h = 2 s), as the test: the first layer at a wall
+        # carries ~1.55 rho0 g depth (Akinci's single boundary term, docs/physics.md departure 16)
+        sel = (depth > 1.5 * s) & (z > 2.0 * s) & (to_wall > 2.5 * s)
         slope = np.polyfit(depth[sel], p[sel], 1)[0]
         err = float(abs(slope / (liq.liquid_density * g) - 1.0))
         rows.append(_row("hydrostatic", {"spacing_mm": 1e3 * s, "dt_s": dt, "particles": n}, err, "relative",
