@@ -172,10 +172,10 @@ def test_drop_on_the_hot_plate_is_held_at_the_boiling_point():
 
     d = x.diagnostics()
     boiled, evaporated = d["boiled_mass_total"], d["evaporated_mass_total"]
-    # It boils (measured: 1.6e-6 kg boiled, 3.0e-6 kg by Eq. 12, of 1.39e-4 kg of drop; heat in 4.25 J).
+    # It boils (measured: 1.5e-6 kg boiled, 2.8e-6 kg by Eq. 12, of 1.39e-4 kg of drop; heat in 4.05 J).
     assert boiled > 1e-7 and evaporated > boiled
     assert hottest <= t_b + FLOAT32_ULP_373K  # a merge of two particles at T_b may round up one ulp
-    assert mass_error < 1e-14  # float64 round-off of the sums (measured 3e-16)
+    assert mass_error < 1e-14  # float64 round-off of the sums (measured 5e-16)
     heat_in = from_plate + from_air
     change = energy() - e0
     out = vapour_enthalpy["exchange.particle_evaporation"] + vapour_enthalpy["exchange.boil"]

@@ -252,8 +252,8 @@ def test_sca_logo_tex_shows_the_logo_with_its_shipped_settings():
 # -- the other scenes with liquid: placement over 2 s ------------------------------------------------------
 
 
-# 2 s each: 3400-14200 steps; measured on the 2-core machine (-p no:xdist): drop 91 s, hydrostatic 54 s,
-# dam_break 16 s, drop_plate 37 s
+# 2 s each: 3600-14200 steps; measured on the 2-core machine (-p no:xdist): drop 78 s, hydrostatic 50 s,
+# dam_break 15 s, drop_plate 28 s
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["drop", "hydrostatic", "dam_break", "drop_plate"])
 def test_liquid_never_inside_a_rigid_or_outside_the_domain(name):

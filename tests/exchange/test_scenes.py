@@ -42,7 +42,7 @@ def test_pool_box_humidity_rises_to_saturation_and_stops():
 
 def test_drop_loses_mass_monotonically_and_faster_on_a_hot_plate():
     # 0.2 s (480 adaptive steps of 0.42 ms): the plate has warmed the lowest particles by several kelvin
-    # (conduction through a 3 mm drop takes a minute), and p_sat grows ~6 % per kelvin. Measured 1.065x the
+    # (conduction through a 3 mm drop takes a minute), and p_sat grows ~6 % per kelvin. Measured 1.12x the
     # 20 degC plate's loss (1.38x was measured on a drop that was falling through its plate, issue 8).
     hot = run("drop", 480)
     liq = np.array(hot.liquid)

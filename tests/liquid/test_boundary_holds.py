@@ -96,10 +96,11 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
         # what this test holds at a fixed dt is that nothing passed through the plate.
         return
     # The impact dissipates: 30 ms after the liquid reaches the plate its mechanical energy stays below
-    # half its value then (measured for the block: 0.118 at the contact, below 0.04 J/kg from 22 ms on; the
+    # half its value then (measured for the block: 0.118 at the contact, below 0.04 J/kg from 17 ms on; the
     # single particle comes to rest), and no splashed particle rises to the 10 mm the liquid fell from
-    # (before the PCISPH loop judged its own pressures, the block rebounded to 2 cm; measured since: 9.1 mm
-    # at most).
+    # (before the PCISPH loop judged its own pressures, the block rebounded to 2 cm; measured since: 8.5 mm
+    # at most, the block's top at the contact, 6.7 mm from 5 ms after it, 2.7 mm after 70 ms; 9.1 mm at
+    # most with the mirrored boundary term).
     assert impact is not None
     late = [e for t_e, e in energy if t_e > impact[0] + 0.03]
     assert max(late) < 0.5 * impact[1], (max(late), impact)

@@ -60,7 +60,8 @@ def test_front_starts_at_a_and_advances_monotonically(run):
 
 def test_front_follows_martin_moyce(run):
     # Coarse (a = 10 spacings, quasi-2-D): within 15 % of the experiment for 0.8 <= T <= 3.1. Measured
-    # ahead of it everywhere: +9.0 % at T = 1.2 (the worst), +8.2 % at T = 1.4, +5.3 % at T = 3.1, 6.2 % rms;
+    # ahead of it everywhere: +8.8 % at T = 1.2, +8.7 % at T = 1.4, +9.2 % at T = 2.2 (the worst), +5.0 % at
+    # T = 3.1, 7.4 % rms;
     # SPH surges lead the experiment, whose gate took time to lift.
     _, T, Z, *_ = run
     ref = MARTIN_MOYCE[MARTIN_MOYCE[:, 0] >= 0.8]

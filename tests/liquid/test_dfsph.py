@@ -4,9 +4,10 @@ hydrostatic, and dropped liquid does not pass through a plate.
 The tank is the `hydrostatic` scene's column (16 layers, 8 cm of water at s = 5 mm, pressure tolerance
 0.01) in a smaller box (8 x 5 columns) whose walls sit at 1.05 s from the outer columns (the rest
 clearance, liquid/initial.py), at nu = 1e-6 and boundary nu = 1e-6, adaptive dt, 0.3 s.
-PCISPH in the same tank (measured): vrms 0.14 m/s at 25 ms growing to 0.82 m/s at 0.21 s (0.74 before
-its loop judged its own pressures), the top layer splashing to the domain's lid at 0.12 m: it fails every
-bound below.
+PCISPH in the same tank (measured, with Akinci's single boundary term since 8b64414): vrms 0.195 m/s at
+26 ms, then no growth (0.145 at most after 0.25 s), the top 4.4 mm above its start: it fails only the peak
+bound below. With the mirrored boundary term it grew from 0.14 m/s at 25 ms to 0.82 m/s at 0.21 s, the top
+layer splashing to the domain's lid at 0.12 m.
 """
 
 from __future__ import annotations
@@ -113,11 +114,13 @@ def test_deep_column_does_not_gain_energy(tank):
     # The column settles from its lattice start (the first layer moves towards the floor while its pressure
     # builds: the Akinci boundary term pushes with p_i alone, liquid/dfsph.py): measured peak 0.096 m/s rms
     # at 54 ms, then it decays (at most 0.076 m/s after 0.25 s); at nu = 1e-6 nothing damps that settling
-    # motion within 0.3 s. PCISPH: 0.82 m/s. Bounds: 1.5x the measured peak, and no growth after 0.1 s.
+    # motion within 0.3 s. PCISPH: 0.195 m/s at 26 ms (0.82 m/s with the mirrored boundary term). Bounds:
+    # 1.5x the measured peak, and no growth after 0.1 s.
     t, vrms = tank["t"], tank["vrms"]
     assert vrms.max() < 0.15
     assert vrms[t > 0.25].max() <= vrms[t < 0.1].max()
-    # the free surface stays within one spacing of its start (PCISPH: 4.0 cm above it)
+    # the free surface stays within one spacing of its start (PCISPH: 4.4 mm above it; 4.0 cm with the
+    # mirrored boundary term)
     assert tank["ztop"].max() < (NZ - 1 + 1.05) * S + S
 
 
@@ -197,7 +200,7 @@ def test_dropped_liquid_stays_on_the_plate(tmp_path, device, block, fixed_dt):
             z_after = max(z_after, float(x[:, 2].max()))
     if fixed_dt is None:
         # no rebound: after the impact nothing rises above 5 mm (measured: 2.7 mm for the block, 0.5 mm for
-        # the lone particle; PCISPH splashes single particles to 9.1 mm, test_boundary_holds.py)
+        # the lone particle; PCISPH's block 2.7 mm too, test_boundary_holds.py)
         assert z_after < 5.0 * PLATE_S
 
 

@@ -92,8 +92,8 @@ def test_drop_keeps_mass_and_does_not_sink(resting):
 
 
 def test_adhesion_spreads_the_drop(resting):
-    # Akinci 2013 adhesion pulls the liquid onto the plate: measured contact radius 2.73 mm without and
-    # 3.45 mm with beta = 40 (time-averaged over the last 40 ms). Require 10 %.
+    # Akinci 2013 adhesion pulls the liquid onto the plate: measured contact radius 2.80 mm without and
+    # 4.74 mm with beta = 40 (time-averaged over the last 40 ms). Require 10 %.
     assert resting[40.0]["contact"] > 1.10 * resting[0.0]["contact"]
     # without adhesion the drop keeps roughly its radius (2.44 mm from its volume) as contact radius
     assert resting[0.0]["contact"] < 0.0032

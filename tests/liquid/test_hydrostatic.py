@@ -48,8 +48,8 @@ def test_start_up_state_is_at_rest_density(run):
 
 def test_density_error_under_tolerance(run):
     # Every step that converged before the iteration cap has a mean compression below the tolerance (the
-    # solver's own stopping rule, read back from the device); it must converge in most steps (measured: 247
-    # of 250 at tolerance 1e-4, mean 11.8 iterations; median worst-particle compression 0.154 %).
+    # solver's own stopping rule, read back from the device); it must converge in most steps (measured: 242
+    # of 250 at tolerance 1e-4, mean 11.1 iterations; median worst-particle compression 0.18 %).
     scene, liq, _, diags, *_ = run
     tol = scene.config.liquid.pressure_tolerance
     cap = scene.config.liquid.pressure_max_iterations
