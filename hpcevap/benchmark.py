@@ -338,6 +338,11 @@ def _profile(solver: Any, dt: float, steps: int) -> list[dict[str, Any]]:
     largest first."""
     import warp as wp
 
+    # Warp's activity timing records no kernel of a replayed graph (an empty profile on an H200, warp 1.19):
+    # the profiled steps launch their kernels one by one. A kernel's GPU time is the same either way; the
+    # launch gaps a graph removes are not part of it.
+    use_graph = solver.use_graph
+    solver.use_graph = False
     try:
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
         for _ in range(steps):
@@ -346,6 +351,8 @@ def _profile(solver: Any, dt: float, steps: int) -> list[dict[str, Any]]:
     except Exception as exc:  # activity timing unavailable here: the rest of the record still stands
         print(f"bench: --profile failed: {exc}", file=sys.stderr)
         return []
+    finally:
+        solver.use_graph = use_graph
     total: dict[str, list[float]] = {}
     for r in results:
         entry = total.setdefault(r.name, [0.0, 0.0])
