@@ -6,8 +6,9 @@
 #   jobs/measure_sweep_throughput.sh cuda "1 2 4" mps           # the same with an MPS daemon
 #   PACK=4 jobs/measure_sweep_throughput.sh cuda "1"            # one rank running 4 instances at once
 #
-# SPEC (default configs/sweeps/drop_plate_humidity_bench.toml), BASE (default runs/throughput) and PACK (default
-# 1: instances each rank runs at once, hpcevap sweep --pack) from the environment. Every configuration runs the
+# SPEC (default configs/sweeps/drop_plate_humidity_bench.toml), BASE (default runs/throughput), PACK (default
+# 1: instances each rank runs at once, hpcevap sweep --pack) and MPIEXEC_FLAGS (passed to mpiexec before -n: Open
+# MPI needs "-x PYTHONPATH -x LD_LIBRARY_PATH" where those are set for the ranks) from the environment. Every configuration runs the
 # whole sweep afresh into BASE/<device>[-mps][-packK]-<ranks>; the wall time
 # is the command's, end to end (start-up, kernel loads, set-up of each instance, writing). A first serial run
 # of one instance (--shard 0/1000) warms Warp's kernel cache so that no configuration pays for compiling.
@@ -42,7 +43,8 @@ for n in $ranks_list; do
     "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" --pack "$pack" --quiet \
       --no-aggregate || true
   else
-    "$mpiexec" -n "$n" "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" \
+    # shellcheck disable=SC2086  # MPIEXEC_FLAGS is a list of words
+    "$mpiexec" ${MPIEXEC_FLAGS:-} -n "$n" "$python" -m hpcevap.cli sweep "$spec" --out "$out" --device "$device" \
       --ranks-per-gpu "$n" --pack "$pack" --quiet --no-aggregate || true
   fi
   t1=$(date +%s.%N)
