@@ -28,7 +28,7 @@ def _error(capsys, spec: Path) -> str:
 def test_shipped_specs_resolve() -> None:
     sizes = {p.stem: len(resolve(p).instances) for p in sorted((ROOT / "configs" / "sweeps").glob("*.toml"))}
     assert sizes == {"drop_plate_humidity": 25, "drop_plate_humidity_test": 4,
-                     "drop_plate_humidity_bench": 8, "pool_box": 12,
+                     "drop_plate_humidity_bench": 8, "drop_plate_humidity_gpu": 16, "pool_box": 12,
                      "pool_box_test": 6}  # fmt: skip
     drop = resolve(ROOT / "configs" / "sweeps" / "drop_plate_humidity.toml")
     temps = sorted({i.parameters["plate_temperature_K"] for i in drop.instances})
