@@ -21,6 +21,17 @@ from typing import Any
 
 import warp as wp
 
+BLOCK = 256
+"""Threads per block of every launch (``KernelLauncher.launch``'s default): the block reductions
+(``wp.tile_sum``/``wp.tile_max`` and one atomic per block) are launched over whole blocks of it."""
+
+
+def padded(n: int) -> int:
+    """n rounded up to whole blocks of BLOCK threads (a block reduction's launch size; every thread of a block
+    must reach its tile operations)."""
+    return (n + BLOCK - 1) // BLOCK * BLOCK
+
+
 RECORDED_LAUNCHES = 512
 """Recorded CPU launches kept (least recently used dropped first; an adaptive dt makes new ones)."""
 
@@ -62,7 +73,7 @@ class KernelLauncher:
         inputs: Sequence[Any],
         outputs: Sequence[Any] = (),
         *,
-        block_dim: int = 256,
+        block_dim: int = BLOCK,
     ) -> None:
         self.counts[phase] += 1
         if self.on_launch is not None:

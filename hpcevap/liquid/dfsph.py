@@ -58,7 +58,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
-from hpcevap.liquid import pcisph
+from hpcevap.launch import padded
+from hpcevap.liquid import pcisph, reductions
 from hpcevap.liquid.kernels import SphParams
 from hpcevap.liquid.neighbor_list import NeighbourLists
 
@@ -204,14 +205,16 @@ def dfsph_error_kernel(
     state: wp.array(dtype=wp.int32),
     pressure: wp.array(dtype=float),
     dp: wp.array(dtype=float),
-    error: wp.array(dtype=float),
+    particle_measure: wp.array(dtype=float),
 ):
-    """One Jacobi sweep on the compression at the current v*: dp_i, p_i += dp_i, and the error sums."""
+    """One Jacobi sweep on the compression at the current v*: dp_i, p_i += dp_i, and the error measure of
+    particle i (-1: inactive) that ``reductions.reduce_measure`` sums."""
     i = wp.tid()
     if state[pcisph.CONVERGED] != 0:
         return
     dp[i] = 0.0
     if particle_active[i] == 0:
+        particle_measure[i] = -1.0
         return
     rate = density_rate(nl, v_pred, i)
     residual = wp.float32(0.0)
@@ -226,9 +229,7 @@ def dfsph_error_kernel(
     step = factor[i] * residual
     pressure[i] = pressure[i] + step
     dp[i] = step
-    wp.atomic_add(error, pcisph.SUM, measure)
-    wp.atomic_add(error, pcisph.COUNT, 1.0)
-    wp.atomic_max(error, pcisph.MAX, measure)
+    particle_measure[i] = measure
 
 
 @wp.kernel
@@ -401,8 +402,10 @@ class Dfsph:
             state,
             pressure,
             self.dp,
-            error,
+            liq.particle_solver_measure,
         ]
+        slots = (pcisph.CONVERGED, error, pcisph.SUM, pcisph.COUNT, pcisph.MAX)
+        measure = [liq.particle_solver_measure, state, *slots]
         check_args = [
             tolerance,
             min_iterations,
@@ -414,6 +417,7 @@ class Dfsph:
 
         def iteration() -> None:
             L.launch("liquid.pressure", dfsph_error_kernel, n, error_args)
+            L.launch("liquid.pressure", reductions.reduce_measure, padded(n), measure)
             L.launch("liquid.pressure", dfsph_velocity_kernel, n, velocity_args)
             L.launch("liquid.pressure", pcisph.pcisph_check_kernel, 1, check_args)
 

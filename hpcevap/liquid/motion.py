@@ -54,13 +54,24 @@ def motion_extrema_kernel(
     extrema: wp.array(dtype=float),
 ):
     """The adaptive dt's inputs reduced on the device (a host read of 12 bytes, not of three particle
-    arrays); ``extrema`` is zeroed before. a is the whole acceleration the next move applies."""
+    arrays); ``extrema`` is zeroed before. a is the whole acceleration the next move applies. Launched over
+    whole blocks (``launch.padded``): a block's maxima first, then one atomic each (reductions.py)."""
     i = wp.tid()
-    if particle_active[i] == 0:
-        return
-    wp.atomic_max(extrema, 0, wp.length_sq(particle_v[i]))
-    wp.atomic_max(extrema, 1, wp.length_sq(particle_accel[i] + particle_pressure_accel[i]))
-    wp.atomic_max(extrema, 2, 1.0)
+    v2 = 0.0
+    a2 = 0.0
+    active = 0.0
+    if i < particle_active.shape[0]:
+        if particle_active[i] != 0:
+            v2 = wp.length_sq(particle_v[i])
+            a2 = wp.length_sq(particle_accel[i] + particle_pressure_accel[i])
+            active = 1.0
+    block_v2 = wp.tile_max(wp.tile(v2))
+    block_a2 = wp.tile_max(wp.tile(a2))
+    block_active = wp.tile_max(wp.tile(active))
+    if i % wp.block_dim() == 0:
+        wp.atomic_max(extrema, 0, block_v2[0])
+        wp.atomic_max(extrema, 1, block_a2[0])
+        wp.atomic_max(extrema, 2, block_active[0])
 
 
 @wp.kernel

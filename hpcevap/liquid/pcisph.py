@@ -21,8 +21,8 @@ mean *compression* max(rho* - rho0, 0) / rho0 is below the tolerance and at leas
 at ``max_iterations``. Averaging the signed error instead lets under-dense surface particles cancel the
 compression inside, and the tolerance never binds (ARCHITECTURE.md).
 
-Reductions are one atomic per particle into a single address: fine on the CPU and at the paper's particle
-counts; a block reduction would be the next step on large GPU runs.
+The passes' sums and maxima over the particles are block reductions (``reductions.py``): one atomic per
+block of threads, not one per particle into one address.
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import warp as wp
 
+from hpcevap.launch import padded
+from hpcevap.liquid import reductions
 from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w
 from hpcevap.liquid.neighbor_list import (
     SEARCHES,
@@ -112,15 +114,20 @@ def pcisph_pressure_kernel(
     solver_error: wp.array(dtype=float),
     searches: wp.array(dtype=wp.int32),
     particle_pressure_next: wp.array(dtype=float),
+    particle_measure: wp.array(dtype=float),
 ):
     """rho*_i at the predicted positions and the candidate p_next_i = max(p_i + delta (rho*_i - rho0), 0). A
     pair within h at x* was within h + d_i + d_j at x (d = |x* - x|, d_j <= the prediction's largest):
     the lists hold every pair out to R, so they serve while that fits; else the liquid grid is searched
     around x_i out to h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i:
     the lists serve while d_i fits the skin, else x*_i's boundary cell is read (its row holds every one
-    within R > h)."""
+    within R > h). The compression goes to ``particle_measure`` (-1: inactive), which ``reductions``
+    sums."""
     i = wp.tid()
-    if solver_state[CONVERGED] != 0 or particle_active[i] == 0:
+    if solver_state[CONVERGED] != 0:
+        return
+    if particle_active[i] == 0:
+        particle_measure[i] = -1.0
         return
     h = params.h
     xi = particle_x_pred[i]
@@ -156,10 +163,7 @@ def pcisph_pressure_kernel(
                 rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     err = rho - params.rest_density
     particle_pressure_next[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
-    compression = wp.max(err, 0.0) / params.rest_density
-    wp.atomic_add(solver_error, SUM, compression)
-    wp.atomic_add(solver_error, COUNT, 1.0)
-    wp.atomic_max(solver_error, MAX, compression)
+    particle_measure[i] = wp.max(err, 0.0) / params.rest_density
 
 
 @wp.kernel
@@ -172,12 +176,10 @@ def pcisph_pressure_accel_kernel(
     nl: NeighbourLists,
     params: SphParams,
     dt: float,
-    solver_state: wp.array(dtype=wp.int32),
-    displacement_slot: int,
     particle_pressure_accel: wp.array(dtype=wp.vec3),
     particle_x_pred: wp.array(dtype=wp.vec3),
-    solver_error: wp.array(dtype=float),
     particle_pressure_out: wp.array(dtype=float),
+    particle_displacement: wp.array(dtype=float),
 ):
     """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib (symmetric,
     momentum-conserving between liquid particles; Akinci 2012's own boundary term, p_i / rho0^2 once: the
@@ -185,8 +187,9 @@ def pcisph_pressure_accel_kernel(
     on a motion that keeps the density; boundary_akinci2012.py), with the gradients at x of the neighbour
     lists: -p_i / rho0^2 (sum_j m_j grad W_ij + sum_b psi_b grad W_ib) - sum_j p_j / rho0^2 m_j grad W_ij.
     Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the next move
-    (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The largest
-    |x*_i - x_i| goes to ``solver_error[displacement_slot]`` (the next pressure pass reads it), and p_i to
+    (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. |x*_i - x_i|
+    goes to ``particle_displacement`` (``reductions.reduce_max`` keeps the largest for the next pressure
+    pass), and p_i to
     ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
     p_j are read from ``particle_pressure`` only, so the copy does not race)."""
     i = wp.tid()
@@ -195,6 +198,7 @@ def pcisph_pressure_accel_kernel(
         particle_pressure_accel[i] = wp.vec3(0.0)
         particle_x_pred[i] = xi
         particle_pressure_out[i] = 0.0
+        particle_displacement[i] = 0.0
         return
     inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
     particle_pressure_out[i] = particle_pressure[i]
@@ -206,7 +210,7 @@ def pcisph_pressure_accel_kernel(
     particle_pressure_accel[i] = a
     dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
     particle_x_pred[i] = xi + dx
-    wp.atomic_max(solver_error, displacement_slot, wp.length(dx))
+    particle_displacement[i] = wp.length(dx)
 
 
 @wp.kernel
@@ -275,16 +279,21 @@ def solve(liq: LiquidSystem, dt: float) -> None:
             liq.neighbours,
             p,
             dt,
-            liq.solver_state,
-            DISPLACEMENT,
             liq.particle_pressure_accel,
             liq.particle_x_pred,
-            liq.solver_error,
             liq.particle_pressure,
+            liq.particle_solver_measure,
         ]
 
+    displacement_args = [liq.particle_solver_measure, liq.solver_error, DISPLACEMENT]
+
+    def accel(args: list) -> None:
+        """The pressure accelerations and x*, then the largest displacement |x* - x|."""
+        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, args)
+        L.launch("liquid.pressure", reductions.reduce_max, padded(n), displacement_args)
+
     # from the warm start; its displacement is read by the first pressure pass
-    L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, accel_args(liq.particle_pressure))
+    accel(accel_args(liq.particle_pressure))
     iteration_accel_args = accel_args(liq.particle_pressure_next)
     pressure_args = [
         liq.grid.id,
@@ -303,7 +312,10 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.solver_error,
         liq.neighbour_overflows,
         liq.particle_pressure_next,
+        liq.particle_solver_measure,
     ]
+    measure_args = [liq.particle_solver_measure, liq.solver_state, CONVERGED, liq.solver_error]
+    measure_args += [SUM, COUNT, MAX]
     check_args = [
         cfg.pressure_tolerance,
         cfg.pressure_min_iterations,
@@ -318,8 +330,9 @@ def solve(liq: LiquidSystem, dt: float) -> None:
     def iteration() -> None:
         # the check between the passes: a converged step keeps at least the pressures it judged
         L.launch("liquid.pressure", pcisph_pressure_kernel, n, pressure_args)
+        L.launch("liquid.pressure", reductions.reduce_measure, padded(n), measure_args)
         L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
         L.launch("liquid.pressure", pcisph_keep_judged_kernel, n, keep_args)
-        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, iteration_accel_args)
+        accel(iteration_accel_args)
 
     wp.capture_while(liq.solver_not_done, iteration)

@@ -21,7 +21,7 @@ from hpcevap import hashgrid
 from hpcevap.config import LoadedScene
 from hpcevap.errors import SceneError
 from hpcevap.geometry.shapes_device import DeviceShapes
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import KernelLauncher, padded
 from hpcevap.liquid import heat_cleary_monaghan1999 as heat
 from hpcevap.liquid import pcisph
 from hpcevap.liquid.boundary_akinci2012 import boundary_psi_kernel, layered_boundary
@@ -145,6 +145,9 @@ class LiquidSystem(System):
         self.particle_heat_power = wp.zeros(cap, dtype=float, device=dev)
         self.solver_state = wp.zeros(pcisph.SOLVER_STATE_SIZE, dtype=wp.int32, device=dev)
         self.solver_error = wp.zeros(pcisph.SOLVER_ERROR_SIZE, dtype=float, device=dev)
+        self.particle_solver_measure = wp.zeros(cap, dtype=float, device=dev)
+        """a pressure pass's per-particle measure (compression, displacement) for its block reduction,
+        scratch (reductions.py)"""
         self.solver_not_done = wp.zeros(1, dtype=wp.int32, device=dev)
         """PCISPH loop condition (``wp.capture_while``)"""
         self.motion_extrema = wp.zeros(MOTION_EXTREMA_SIZE, dtype=float, device=dev)
@@ -409,7 +412,7 @@ class LiquidSystem(System):
         self.launcher.launch(
             "liquid.dt_bound",
             motion_extrema_kernel,
-            self.capacity,
+            padded(self.capacity),
             [self.particle_active, self.particle_v, self.particle_accel, self.particle_pressure_accel],
             [self.motion_extrema],
         )

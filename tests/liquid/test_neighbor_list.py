@@ -173,7 +173,8 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
         pcisph.pcisph_pressure_kernel,
         n,
         [grid_id, px, wp.array(x_pred, dtype=wp.vec3, device=device), m, act, bx, bpsi, cells, nl, params,
-         1.0, solver_state, pressure, solver_error, overflow, pressure_next],
+         1.0, solver_state, pressure, solver_error, overflow, pressure_next,
+         wp.zeros(n, dtype=float, device=device)],
     )  # fmt: skip
     xp = x_pred.astype(np.float64)
     xb32 = xb.astype(np.float32).astype(np.float64)
