@@ -21,6 +21,7 @@ from hpcevap.exchange.steps_heat_mass import (
     texture_exchange,
 )
 from hpcevap.exchange.steps_particles import launch_path_force, particle_adjustment, particle_condensation
+from hpcevap.launch import padded
 
 
 def step(x: Any, dt: float) -> None:
@@ -51,11 +52,12 @@ def gated_texture_exchange(x: Any, dt: float, damping: bool) -> None:
     most humid air cell to condense on it); a device-side branch, so the step stays one graph."""
     L, s, ph = x.launcher, x.surface, "exchange.texture"
     L.launch(ph, texture_gate.gate_reset, 1, [x.texture_gate, x.texture_pc_max])
-    L.launch(ph, texture_gate.gate_max_vapor_pressure, x.shape, [x.air_view, x.texture_pc_max])
+    cells = x.shape[0] * x.shape[1] * x.shape[2]
+    L.launch(ph, texture_gate.gate_max_vapor_pressure, padded(cells), [x.air_view, x.texture_pc_max])
     L.launch(
         ph,
         texture_gate.gate_texels,
-        s.count,
+        padded(s.count),
         [s.texel_mass, s.texel_temperature, x.law.formula_id, x.texture_pc_max, x.texture_gate],
     )
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from hpcevap.air.pcg import padded_cell
 from hpcevap.air.sampling import AirGridView
 from hpcevap.thermo import wp_saturation_vapor_pressure, wp_vapor_pressure
 
@@ -25,12 +26,19 @@ def gate_reset(gate: wp.array(dtype=wp.int32), pc_max: wp.array(dtype=wp.float64
 
 @wp.kernel
 def gate_max_vapor_pressure(air: AirGridView, pc_max: wp.array(dtype=wp.float64)):
-    i, j, k = wp.tid()
-    if air.cell_flag[i, j, k] != 0:
-        return
-    p = wp_vapor_pressure(air.cell_vapor[i, j, k], air.cell_volume, wp.float64(air.cell_temperature[i, j, k]))
-    if p > pc_max[0]:  # read first: only a new maximum pays the atomic
-        wp.atomic_max(pc_max, 0, p)
+    """pc_max = the largest vapour pressure of the air cells. Launched over the cells padded to whole blocks
+    (``launch.padded``): a block's maximum, then one atomic (a float64 atomic_max is a compare-and-swap loop
+    on a GPU, and one per cell on one address serialised)."""
+    t = wp.tid()
+    c = padded_cell(t, air.nx, air.ny, air.nz)
+    p = wp.float64(0.0)
+    if c[0] >= 0:
+        if air.cell_flag[c[0], c[1], c[2]] == 0:
+            temp = wp.float64(air.cell_temperature[c[0], c[1], c[2]])
+            p = wp_vapor_pressure(air.cell_vapor[c[0], c[1], c[2]], air.cell_volume, temp)
+    block_max = wp.tile_max(wp.tile(p))
+    if t % wp.block_dim() == 0:
+        wp.atomic_max(pc_max, 0, block_max[0])
 
 
 @wp.kernel
@@ -41,11 +49,17 @@ def gate_texels(
     pc_max: wp.array(dtype=wp.float64),
     gate: wp.array(dtype=wp.int32),
 ):
+    """gate = 1 when some texel can change. Launched over whole blocks: one store per block whose texels
+    include one, not one per texel on one address."""
     t = wp.tid()
-    if texel_mass[t] > wp.float64(0.0):
-        gate[0] = 1
-        return
-    if wp_saturation_vapor_pressure(wp.float64(texel_temperature[t]), formula_id) <= pc_max[0]:
+    can_change = 0
+    if t < texel_mass.shape[0]:
+        if texel_mass[t] > wp.float64(0.0):
+            can_change = 1
+        elif wp_saturation_vapor_pressure(wp.float64(texel_temperature[t]), formula_id) <= pc_max[0]:
+            can_change = 1
+    block_any = wp.tile_max(wp.tile(can_change))
+    if t % wp.block_dim() == 0 and block_any[0] != 0:
         gate[0] = 1
 
 
