@@ -30,7 +30,7 @@ from typing import Any
 
 import warp as wp
 
-from hpcevap.air.pcg import BLOCK, padded_cell
+from hpcevap.air.pcg import padded_cell
 from hpcevap.air.transport import (
     advective_fluxes,
     apply_limited_flux,
@@ -38,6 +38,7 @@ from hpcevap.air.transport import (
     donor_scale,
     fold_step_inflow,
 )
+from hpcevap.launch import BLOCK, padded
 
 
 @wp.kernel
@@ -137,9 +138,9 @@ class ScalarAdvection:
         self.always = wp.array([0, 1], dtype=wp.int32, device=dev)
         """A sub-step state that never idles, for the limiter launches of the diffusion."""
         nx, ny, nz = air.shape
-        self.cell_threads = (nx * ny * nz + BLOCK - 1) // BLOCK * BLOCK
+        self.cell_threads = padded(nx * ny * nz)
         faces = 2 * (ny * nz + nx * nz + nx * ny)
-        self.boundary_threads = (faces + BLOCK - 1) // BLOCK * BLOCK
+        self.boundary_threads = padded(faces)
         self.carried: list[tuple[wp.array, wp.array, float]] = []
         """Further water scalars moved like the vapour: (cell mass, nozzle density, ambient density)."""
 

@@ -20,9 +20,7 @@ from typing import Any
 import warp as wp
 
 from hpcevap.air.grid import AIR, is_air, shifted
-from hpcevap.launch import KernelLauncher
-
-BLOCK = 256
+from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 # slots of PCG.scalars (float64)
 RZ = 0
@@ -286,7 +284,7 @@ class PCG:
         dev = launcher.device
         self.shape = shape
         self.n = shape[0] * shape[1] * shape[2]
-        self.padded = (self.n + BLOCK - 1) // BLOCK * BLOCK
+        self.padded = padded(self.n)
         self.r = wp.zeros(shape, dtype=wp.float64, device=dev)
         self.z = wp.zeros(shape, dtype=wp.float64, device=dev)
         self.p = wp.zeros(shape, dtype=wp.float64, device=dev)

@@ -38,10 +38,10 @@ from hpcevap.air.diagnostics import AirDiagnosticsMixin
 from hpcevap.air.grid import SOLID, GridGeometry, face_types, open_face_count
 from hpcevap.air.initial import initial_state, static_solid_cells
 from hpcevap.air.multigrid import Multigrid
-from hpcevap.air.pcg import BLOCK, PCG
+from hpcevap.air.pcg import PCG
 from hpcevap.config import LoadedScene
 from hpcevap.constants import AIR_CONDUCTIVITY, AIR_DENSITY, AIR_HEAT_CAPACITY, R_DRY_AIR, R_WATER_VAPOR
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import KernelLauncher, padded
 from hpcevap.system import System
 
 
@@ -151,7 +151,7 @@ class AirSystem(AirDiagnosticsMixin, System):
         nx, ny, nz = geom.shape
         for axis in range(3):
             n1, n2 = geom.shape[(axis + 1) % 3], geom.shape[(axis + 2) % 3]
-            self.plane_threads.append((2 * n1 * n2 + BLOCK - 1) // BLOCK * BLOCK)
+            self.plane_threads.append(padded(2 * n1 * n2))
         self.last_dt = float(cfg.time.dt_s)
         self.initial_vapor_mass = self.water_mass()
 
