@@ -23,13 +23,18 @@ of smoothers the V-cycle is a symmetric positive definite linear operator, which
 preconditioner (Tatebe 1993). Every kernel returns at once when the PCG has converged (``state[0]``), so a
 fixed-count loop stays valid.
 
-Launches (the step is a CUDA graph of small kernels, so their count sets its time at 64^3). Each level's
-diagonal, 0 off its unknowns, is computed once per solve, and z is kept 0 off the unknowns, so a sweep
-reads no cell flags. The residual is computed inside the restriction, on the red cells only: the black
-half sweep just before solved the black rows, so their residual is zero. The coarse correction is added
-inside the first post-smoothing half sweep (``smooth_prolonged``), and the last half sweep on level 0 also
-sums the PCG's r.z (``smooth_dot``). A level costs 5 launches per V-cycle instead of 7, and the PCG
-iteration 4 besides the V-cycle instead of 6; the operator is the same.
+Launches (the step is a CUDA graph of small kernels, so their count sets its time at 64^3; a fused kernel
+that redoes its neighbours' work, though, costs more than the launch it saves). Each level's diagonal, 0
+off its unknowns, is computed once per solve, and z is kept 0 off the unknowns, so a sweep reads no cell
+flags. ``residual`` writes r - A z on the red cells only (the black half sweep just before solved the
+black rows, so their residual is zero) and the restriction gathers it: a restriction computing it would
+evaluate each fine residual for each of the 8 coarse cells whose taps reach it. The restriction also does
+the coarse level's first half sweep from z = 0, which reads only the cell's own r. ``prolong`` adds the
+coarse correction P e on the red cells only (the black half sweep that follows reads only those and
+overwrites its own without reading them): a sweep adding it on the fly would evaluate P e at each of its 6
+neighbours. The last half sweep on level 0 also sums the PCG's r.z (``smooth_dot``). With one sweep a
+V-cycle costs 7 launches on level 0, 6 on each further level but the coarsest, 1 there (32 at 64^3); the
+PCG iteration 4 besides the V-cycle.
 """
 
 from __future__ import annotations
@@ -38,8 +43,8 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, is_air, shifted
-from hpcevap.air.pcg import BLOCK, SevenPointOperator, padded_cell, set_operator, unravel
-from hpcevap.launch import KernelLauncher
+from hpcevap.air.pcg import SevenPointOperator, padded_cell, set_operator, unravel
+from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 
 @wp.func
@@ -78,21 +83,26 @@ def prolonged(coarse: wp.array3d(dtype=wp.float64), i: int, j: int, k: int) -> w
     nx = coarse.shape[0]
     ny = coarse.shape[1]
     nz = coarse.shape[2]
+    sx = wp.where(i % 2 == 0, -1, 1)
+    sy = wp.where(j % 2 == 0, -1, 1)
+    sz = wp.where(k % 2 == 0, -1, 1)
+    wy = wp.vec2d(weight_1d(j, j // 2, ny), weight_1d(j, j // 2 + sy, ny))
+    wz = wp.vec2d(weight_1d(k, k // 2, nz), weight_1d(k, k // 2 + sz, nz))
     for a in range(2):
-        I = i // 2 + a * wp.where(i % 2 == 0, -1, 1)
+        I = i // 2 + a * sx
         if I < 0 or I >= nx:
             continue
         wx = weight_1d(i, I, nx)
         for b in range(2):
-            J = j // 2 + b * wp.where(j % 2 == 0, -1, 1)
+            J = j // 2 + b * sy
             if J < 0 or J >= ny:
                 continue
-            wxy = wx * weight_1d(j, J, ny)
+            wxy = wx * wy[b]
             for c in range(2):
-                K = k // 2 + c * wp.where(k % 2 == 0, -1, 1)
+                K = k // 2 + c * sz
                 if K < 0 or K >= nz:
                     continue
-                s += wxy * weight_1d(k, K, nz) * coarse[I, J, K]
+                s += wxy * wz[c] * coarse[I, J, K]
     return s
 
 
@@ -272,48 +282,21 @@ def smooth(
 
 
 @wp.kernel
-def smooth_prolonged(
+def prolong(
     color: int,
     coarse: wp.array3d(dtype=wp.float64),
-    r: wp.array3d(dtype=wp.float64),
     diag: wp.array3d(dtype=wp.float64),
-    wx: wp.array3d(dtype=wp.float32),
-    wy: wp.array3d(dtype=wp.float32),
-    wz: wp.array3d(dtype=wp.float32),
-    weighted: int,
-    c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """z += P e, then a half sweep of ``color``, in one pass: the half sweep reads only the other color's
-    cells, and the next half sweep overwrites those from this color's new values without reading their own,
-    so adding P e to the neighbours on the fly gives the same z as the correction followed by the sweep."""
+    """The coarse correction z += P e on the unknowns of ``color``: the half sweep of the other color that
+    follows reads only these cells and overwrites its own without reading them, so the correction of the
+    other cells would never be read."""
     if state[0] != 0:
         return
     i, j, k = wp.tid()
-    d = diag[i, j, k]
-    if (i + j + k) % 2 != color or d <= wp.float64(0.0):
-        return
-    s = wp.float64(0.0)
-    for axis in range(3):
-        for side in range(2):
-            nb = shifted(wp.vec3i(i, j, k), axis, 2 * side - 1)
-            if nb[axis] >= 0 and nb[axis] < z.shape[axis]:
-                f = wp.vec3i(i, j, k)
-                f[axis] = f[axis] + side
-                w = wp.float64(0.0)
-                if weighted == 0:
-                    if diag[nb[0], nb[1], nb[2]] > wp.float64(0.0):
-                        w = wp.float64(1.0)
-                elif axis == 0:
-                    w = wp.float64(wx[f[0], f[1], f[2]])
-                elif axis == 1:
-                    w = wp.float64(wy[f[0], f[1], f[2]])
-                else:
-                    w = wp.float64(wz[f[0], f[1], f[2]])
-                if w > wp.float64(0.0):
-                    s += w * (z[nb[0], nb[1], nb[2]] + prolonged(coarse, nb[0], nb[1], nb[2]))
-    z[i, j, k] = (r[i, j, k] + c1 * s) / d
+    if (i + j + k) % 2 == color and diag[i, j, k] > wp.float64(0.0):
+        z[i, j, k] = z[i, j, k] + prolonged(coarse, i, j, k)
 
 
 @wp.kernel
@@ -380,7 +363,7 @@ def level_residual(
 
 
 @wp.kernel
-def restrict_residual(
+def residual(
     color: int,
     r: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
@@ -390,24 +373,45 @@ def restrict_residual(
     wz: wp.array3d(dtype=wp.float32),
     weighted: int,
     c1: wp.float64,
-    coarse_diag: wp.array3d(dtype=wp.float64),
-    coarse: wp.array3d(dtype=wp.float64),
+    res: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """coarse_I = (1/8) sum_i P[i, I] (r - A z)_i (R = P^T / 8 with prolongation's weights), the residual
-    computed on the fly. After a half sweep of the other color the residual of those cells is zero (their
-    rows were just solved), so only the cells of ``color`` are evaluated."""
+    """res = r - A z on the cells of ``color`` (0 off the unknowns); the other cells are left alone, as the
+    restriction reads only these: after a half sweep of the other color the residual of its cells is zero
+    (their rows were just solved)."""
+    if state[0] != 0:
+        return
+    i, j, k = wp.tid()
+    if (i + j + k) % 2 == color:
+        res[i, j, k] = level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
+
+
+@wp.kernel
+def restrict_residual(
+    color: int,
+    res: wp.array3d(dtype=wp.float64),
+    coarse_diag: wp.array3d(dtype=wp.float64),
+    first_color: int,
+    coarse_r: wp.array3d(dtype=wp.float64),
+    coarse_z: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """coarse_r_I = (1/8) sum_i P[i, I] res_i (R = P^T / 8 with prolongation's weights) over the fine cells
+    of ``color`` (the residual of the others is zero), 0 off the coarse unknowns; then, unless
+    ``first_color`` is -1, the coarse level's first half sweep from z = 0 (``smooth`` with ``first``), which
+    reads only the cell's own r."""
     if state[0] != 0:
         return
     I, J, K = wp.tid()
     s = wp.float64(0.0)
-    if coarse_diag[I, J, K] > wp.float64(0.0):
-        nx = z.shape[0]
-        ny = z.shape[1]
-        nz = z.shape[2]
-        tx = taps(I, nx, coarse.shape[0])
-        ty = taps(J, ny, coarse.shape[1])
-        tz = taps(K, nz, coarse.shape[2])
+    d = coarse_diag[I, J, K]
+    if d > wp.float64(0.0):
+        nx = res.shape[0]
+        ny = res.shape[1]
+        nz = res.shape[2]
+        tx = taps(I, nx, coarse_r.shape[0])
+        ty = taps(J, ny, coarse_r.shape[1])
+        tz = taps(K, nz, coarse_r.shape[2])
         for a in range(4):
             i = 2 * I - 1 + a
             if i < 0 or i >= nx:
@@ -419,10 +423,15 @@ def restrict_residual(
                 txy = tx[a] * ty[b]
                 for c in range(4):
                     k = 2 * K - 1 + c
-                    if k < 0 or k >= nz or (i + j + k) % 2 != color:
-                        continue
-                    s += txy * tz[c] * level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
-    coarse[I, J, K] = wp.float64(0.125) * s
+                    if k >= 0 and k < nz and (i + j + k) % 2 == color:
+                        s += txy * tz[c] * res[i, j, k]
+    rc = wp.float64(0.125) * s
+    coarse_r[I, J, K] = rc
+    if first_color >= 0:
+        v = wp.float64(0.0)
+        if (I + J + K) % 2 == first_color and d > wp.float64(0.0):
+            v = rc / d
+        coarse_z[I, J, K] = v
 
 
 @wp.kernel
@@ -526,6 +535,7 @@ class Multigrid:
             self.z.append(wp.zeros(shape, dtype=wp.float64, device=dev))
             self.diag.append(wp.zeros(shape, dtype=wp.float64, device=dev))
             self.weights.append(self._face_arrays(shape, dev))
+        self.res = [wp.zeros(s, dtype=wp.float64, device=dev) for s in shapes[:-1]]  # r - A z, restricted
         self.ops = [SevenPointOperator() for _ in shapes]  # built once, coefficients set per solve
         self.c1 = [0.0 for _ in shapes]
         # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with as many sweeps each way as
@@ -597,26 +607,27 @@ class Multigrid:
 
         for lv in range(last):  # down: pre-smooth red then black, restrict the residual (red cells only)
             for s in range(self.sweeps):
-                sweep(lv, 0, int(s == 0))
+                if lv == 0 or s > 0:  # a coarse level's first red half sweep is the restriction's
+                    sweep(lv, 0, int(s == 0))
                 sweep(lv, 1, 0)
-            inputs = [0, self.r[lv], zr[lv], *operator(lv), d[lv + 1], self.r[lv + 1], state]
+            inputs = [0, self.r[lv], zr[lv], *operator(lv), self.res[lv], state]
+            L.launch(ph, residual, self.shapes[lv], inputs)
+            first = 0 if lv + 1 < last else -1  # the coarsest solve starts from z = 0 itself
+            inputs = [0, self.res[lv], d[lv + 1], first, self.r[lv + 1], zr[lv + 1], state]
             L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
         L.launch(ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], *operator(last), zr[last], state])
         for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
+            L.launch(ph, prolong, self.shapes[lv], [0, zr[lv + 1], d[lv], zr[lv], state])
             for s in range(self.sweeps):
-                if s == 0:
-                    inputs = [1, zr[lv + 1], self.r[lv], *operator(lv), zr[lv], state]
-                    L.launch(ph, smooth_prolonged, self.shapes[lv], inputs)
-                else:
-                    sweep(lv, 1, 0)
+                sweep(lv, 1, 0)
                 if lv > 0 or s < self.sweeps - 1:
                     sweep(lv, 0, 0)
-        padded = (self.cells0 + BLOCK - 1) // BLOCK * BLOCK
+        threads = padded(self.cells0)
         color = 0 if last > 0 else -1  # a single level: the coarsest solve was the whole V-cycle
         L.launch(
             ph,
             smooth_dot,
-            padded,
+            threads,
             [color, r, *operator(0), z, slot, set_direction, p, scalars, state],
             block_dim=BLOCK,
         )

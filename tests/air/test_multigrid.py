@@ -7,7 +7,8 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air import multigrid as mg
-from hpcevap.launch import KernelLauncher
+from hpcevap.air.pcg import SevenPointOperator, pcg_matvec, set_operator
+from hpcevap.launch import BLOCK, KernelLauncher, padded
 from tests.air.helpers import make_air
 
 DEV = "cpu"
@@ -34,31 +35,27 @@ def _face_types(shape: tuple[int, int, int], open_x_max: bool) -> list[np.ndarra
     return types
 
 
-@wp.kernel
-def _prolong(
-    coarse: wp.array3d(dtype=wp.float64),
-    diag: wp.array3d(dtype=wp.float64),
-    out: wp.array3d(dtype=wp.float64),
-):
-    i, j, k = wp.tid()
-    v = wp.float64(0.0)
-    if diag[i, j, k] > wp.float64(0.0):
-        v = mg.prolonged(coarse, i, j, k)
-    out[i, j, k] = v
-
-
-def _restrict(f: np.ndarray, fine_diag: wp.array, coarse_diag: wp.array) -> np.ndarray:
-    """R f through restrict_residual with z = 0 (residual = f on the unknowns), both colors summed."""
+def _prolong(coarse: np.ndarray, fine_diag: wp.array) -> np.ndarray:
+    """P e on the fine unknowns through the prolong kernel (both colors) from z = 0."""
     state = wp.zeros(2, dtype=wp.int32, device=DEV)
-    fa = wp.array(f, dtype=wp.float64, device=DEV)
-    z = wp.zeros(f.shape, dtype=wp.float64, device=DEV)
+    e = wp.array(coarse, dtype=wp.float64, device=DEV)
+    z = wp.zeros(fine_diag.shape, dtype=wp.float64, device=DEV)
+    for color in (0, 1):
+        wp.launch(mg.prolong, fine_diag.shape, [color, e, fine_diag, z, state], device=DEV)
+    return z.numpy()
+
+
+def _restrict(f: np.ndarray, coarse_diag: wp.array) -> np.ndarray:
+    """R f through restrict_residual (no coarse half sweep), both colors summed."""
+    state = wp.zeros(2, dtype=wp.int32, device=DEV)
     out = np.zeros(coarse_diag.shape)
-    weights = mg.Multigrid._face_arrays(f.shape, DEV)  # z = 0: the weights do not enter
+    zc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
     for color in (0, 1):
         rc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
-        inputs = [color, fa, z, fine_diag, *weights, 0, 1.0, coarse_diag, rc, state]
+        inputs = [color, wp.array(f, dtype=wp.float64, device=DEV), coarse_diag, -1, rc, zc, state]
         wp.launch(mg.restrict_residual, coarse_diag.shape, inputs, device=DEV)
         out += rc.numpy()
+    assert not zc.numpy().any()  # first_color -1: the coarse z is not touched
     return out
 
 
@@ -74,52 +71,71 @@ def test_restriction_is_the_transpose_of_prolongation() -> None:
     coarse_diag = wp.array(cair.astype(np.float64), dtype=wp.float64, device=DEV)
     c = np.where(cair, RNG.standard_normal(cshape), 0.0)
     f = np.where(fair, RNG.standard_normal(shape), 0.0)
-    pc = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    wp.launch(_prolong, shape, [wp.array(c, dtype=wp.float64, device=DEV), fine_diag, pc], device=DEV)
-    rf = _restrict(f, fine_diag, coarse_diag)
-    lhs = float(np.sum(pc.numpy() * f))
+    pc = _prolong(c, fine_diag)
+    rf = _restrict(f, coarse_diag)
+    lhs = float(np.sum(pc * f))
     rhs = 8.0 * float(np.sum(c * rf))
     # <P c, f> = 8 <c, R f> holds exactly in real arithmetic; ~300 float64 products: 1e-13 relative.
     assert abs(lhs - rhs) <= 1e-13 * (abs(lhs) + 1.0)
     # P reproduces constants on fine air cells (the weights of each fine cell sum to 1) ...
-    ones = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    wp.launch(_prolong, shape, [wp.ones(cshape, dtype=wp.float64, device=DEV), fine_diag, ones], device=DEV)
-    assert np.allclose(ones.numpy()[fair], 1.0, rtol=0, atol=1e-15)
+    ones = _prolong(np.ones(cshape), fine_diag)
+    assert np.allclose(ones[fair], 1.0, rtol=0, atol=1e-15)
     # ... and nothing reaches non-air fine cells.
-    assert np.all(pc.numpy()[~fair] == 0.0)
+    assert np.all(pc[~fair] == 0.0)
+    assert np.all(rf[~cair] == 0.0)
 
 
-def test_fused_correction_and_sweep_equal_the_two_passes() -> None:
-    # smooth_prolonged: z += P e, then a black half sweep, in one pass; the reference does the two passes.
+def test_residual_restriction_and_correction_equal_the_separate_passes() -> None:
+    # residual: r - A z on the red unknowns, A as the PCG applies it; restrict_residual's coarse half sweep
+    # equals smooth's first half sweep; prolong adds P e on its color only.
     shape = (9, 6, 5)
     static = _flags(shape, 0.2)
     grid = mg.Multigrid(KernelLauncher(DEV), "test", _face_types(shape, True), static)
     flag = wp.array(static, dtype=wp.int32, device=DEV)
     open_count = np.zeros(shape, dtype=np.int32)
     open_count[-1] = 1
+    open_count = wp.array(open_count, dtype=wp.int32, device=DEV)
     c1 = 1.0 / 0.01**2
-    grid.prepare(flag, wp.array(open_count, dtype=wp.int32, device=DEV), 0.0, c1, True)
+    grid.prepare(flag, open_count, 0.0, c1, True)
     unknown = grid.diag[0].numpy() > 0.0
-    cshape = grid.shapes[1]
-    e = wp.array(np.where(grid.diag[1].numpy() > 0.0, RNG.standard_normal(cshape), 0.0), dtype=wp.float64,
-                 device=DEV)  # fmt: skip
+    red_cells = np.indices(shape).sum(axis=0) % 2 == 0
+    red = red_cells & unknown
     z0 = np.where(unknown, RNG.standard_normal(shape), 0.0)
-    r = wp.array(np.where(unknown, RNG.standard_normal(shape), 0.0), dtype=wp.float64, device=DEV)
+    r0 = np.where(unknown, RNG.standard_normal(shape), 0.0)
+    z, r = (wp.array(a, dtype=wp.float64, device=DEV) for a in (z0, r0))
     state = wp.zeros(2, dtype=wp.int32, device=DEV)
     w = grid.weights[0]
-    fused = wp.array(z0, dtype=wp.float64, device=DEV)
-    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], *w, 0, c1, fused, state], device=DEV)
-    weighted = wp.array(z0, dtype=wp.float64, device=DEV)  # the same with level 0's face weights read
-    wp.launch(mg.smooth_prolonged, shape, [1, e, r, grid.diag[0], *w, 1, c1, weighted, state], device=DEV)
-    pe = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    wp.launch(_prolong, shape, [e, grid.diag[0], pe], device=DEV)
-    ref = wp.array(z0 + pe.numpy(), dtype=wp.float64, device=DEV)
-    wp.launch(mg.smooth, shape, [1, 0, r, grid.diag[0], *w, 0, c1, ref, state], device=DEV)
-    black = (np.indices(shape).sum(axis=0) % 2 == 1) & unknown
-    # The same sums in a different order: round-off only (values ~1, 12 terms).
-    assert np.abs(fused.numpy()[black] - ref.numpy()[black]).max() <= 1e-12
-    assert np.abs(weighted.numpy() - fused.numpy()).max() <= 1e-12
-    assert np.array_equal(fused.numpy()[~black], z0[~black])  # the other cells are not touched
+    res = wp.full(shape, 7.0, dtype=wp.float64, device=DEV)
+    wp.launch(mg.residual, shape, [0, r, z, grid.diag[0], *w, 0, c1, res, state], device=DEV)
+    weighted = wp.full(shape, 7.0, dtype=wp.float64, device=DEV)  # the same with level 0's face weights read
+    wp.launch(mg.residual, shape, [0, r, z, grid.diag[0], *w, 1, c1, weighted, state], device=DEV)
+    op = set_operator(SevenPointOperator(), flag, open_count, 0.0, c1, True)
+    az = wp.zeros(shape, dtype=wp.float64, device=DEV)
+    scalars = wp.zeros(8, dtype=wp.float64, device=DEV)
+    wp.launch(pcg_matvec, padded(z0.size), [z, op, az, scalars, state], block_dim=BLOCK, device=DEV)
+    ref = r0 - az.numpy()
+    # The same sums in a different order: round-off only (terms ~c1 = 1e4, 8 of them).
+    assert np.abs(res.numpy()[red] - ref[red]).max() <= 1e-10
+    assert np.all(res.numpy()[red_cells & ~unknown] == 0.0)
+    assert np.all(res.numpy()[~red_cells] == 7.0)  # the black cells are left alone
+    # Level 0's weights are 1 between unknowns and z is 0 elsewhere: the weighted sum is the same number.
+    assert np.array_equal(weighted.numpy(), res.numpy())
+    cshape = grid.shapes[1]
+    rc = wp.zeros(cshape, dtype=wp.float64, device=DEV)
+    zc = wp.full(cshape, 7.0, dtype=wp.float64, device=DEV)
+    wp.launch(mg.restrict_residual, cshape, [0, res, grid.diag[1], 0, rc, zc, state], device=DEV)
+    # Only the red cells are gathered (the black ones hold 7 here).
+    assert np.array_equal(rc.numpy(), _restrict(np.where(red_cells, res.numpy(), 0.0), grid.diag[1]))
+    ref_zc = wp.full(cshape, 7.0, dtype=wp.float64, device=DEV)
+    wp.launch(mg.smooth, cshape, [0, 1, rc, grid.diag[1], *grid.weights[1], 1, grid.c1[1], ref_zc, state],
+              device=DEV)  # fmt: skip
+    assert np.array_equal(zc.numpy(), ref_zc.numpy())
+    e = np.where(grid.diag[1].numpy() > 0.0, RNG.standard_normal(cshape), 0.0)
+    corrected = wp.array(z0, dtype=wp.float64, device=DEV)
+    wp.launch(mg.prolong, shape, [0, wp.array(e, dtype=wp.float64, device=DEV), grid.diag[0], corrected,
+              state], device=DEV)  # fmt: skip
+    assert np.array_equal(corrected.numpy()[red], (z0 + _prolong(e, grid.diag[0]))[red])
+    assert np.array_equal(corrected.numpy()[~red], z0[~red])  # the other cells are not touched
 
 
 def _vcycle(shape, solid_fraction: float, open_x_max: bool):
