@@ -55,6 +55,44 @@ def phase_change_latent_heat(latent_on: int, temperature_K: wp.float64) -> wp.fl
     return wp_latent_heat_vaporization(temperature_K)
 
 
+@wp.func
+def surfel_stiffness(
+    pair_cell: wp.array(dtype=wp.int32),
+    pair_weight: wp.array(dtype=wp.float64),
+    s: int,
+    surfel_x: wp.array(dtype=wp.vec3),
+    surfel_v: wp.array(dtype=wp.vec3),
+    surfel_area: wp.array(dtype=wp.float32),
+    surfel_temperature: wp.array(dtype=wp.float32),
+    surfel_mass: wp.array(dtype=wp.float64),
+    surfel_max_mass: wp.array(dtype=wp.float64),
+    can_condense: int,
+    air: AirGridView,
+    law: EvaporationLaw,
+) -> wp.float64:
+    """A_s (a + b |v|) of surfel s [kg s-1 Pa-1], its d(rate) / d(p_c) before the split over its cells by
+    alpha_sc; 0 when its transfer cannot be non-zero this step. A surfel that cannot exchange (a dry texel or
+    an empty particle with p_sat > p_c, a full texel or any particle with p_sat < p_c: particles never
+    condense, Eq. 16) adds nothing to the cell's decay rate; counting it would damp the surfels that do
+    exchange for no reason. The b term belongs to evaporation only (Eq. 17 drops it when condensing). The
+    same p_c and p_sat as the rate kernels (particle_evaporation_estimate, texel_estimate_balance) decide the
+    direction."""
+    if surfel_area[s] <= wp.float32(0.0) or air_weight(pair_weight, s) <= wp.float64(0.0):
+        return wp.float64(0.0)
+    p_c = interp_vapor_pressure(pair_cell, pair_weight, s, air)  # Eq. 10 in kelvin
+    p_sat = wp_saturation_vapor_pressure(wp.float64(surfel_temperature[s]), law.formula_id)
+    m = surfel_mass[s]
+    slope = wp.float64(0.0)
+    if p_sat > p_c and m > wp.float64(0.0):
+        rel = sample_air_velocity(air, surfel_x[s]) - surfel_v[s]
+        slope = law.a + law.b * wp.float64(wp.length(rel))  # evaporating: Eq. 16, a + b |v|
+    elif can_condense != 0 and p_sat < p_c and m < surfel_max_mass[s]:
+        slope = law.a  # condensing: Eq. 17, b = 0
+    if slope <= wp.float64(0.0):
+        return wp.float64(0.0)
+    return wp.float64(surfel_area[s]) * slope
+
+
 @wp.kernel
 def vapor_stiffness(
     pair_cell: wp.array(dtype=wp.int32),
@@ -70,32 +108,65 @@ def vapor_stiffness(
     law: EvaporationLaw,
     cell_stiffness: wp.array3d(dtype=wp.float64),
 ):
-    """sum_s alpha_sc A_s (a + b |v|) per cell [kg s-1 Pa-1]: d(rate into c) / d(p_c), over the surfels whose
-    transfer can be non-zero this step. A surfel that cannot exchange (a dry texel or an empty particle with
-    p_sat > p_c, a full texel or any particle with p_sat < p_c: particles never condense, Eq. 16) adds
-    nothing to the cell's decay rate; counting it would damp the surfels that do exchange for no reason.
-    The b term belongs to evaporation only (Eq. 17 drops it when condensing). The same p_c and p_sat as the
-    rate kernels (particle_evaporation_estimate, texel_estimate_balance) decide the direction."""
+    """sum_s alpha_sc A_s (a + b |v|) per cell [kg s-1 Pa-1] (``surfel_stiffness``), added pair by pair
+    (float64 atomics): liquid particles, whose pairs change every step, and texels without a cell-major
+    gather (``ExchangeSystem.texel_gather``, the CPU)."""
     s = wp.tid()
-    if surfel_area[s] <= wp.float32(0.0) or air_weight(pair_weight, s) <= wp.float64(0.0):
+    k = surfel_stiffness(
+        pair_cell,
+        pair_weight,
+        s,
+        surfel_x,
+        surfel_v,
+        surfel_area,
+        surfel_temperature,
+        surfel_mass,
+        surfel_max_mass,
+        can_condense,
+        air,
+        law,
+    )
+    if k <= wp.float64(0.0):
         return
-    p_c = interp_vapor_pressure(pair_cell, pair_weight, s, air)  # Eq. 10 in kelvin
-    p_sat = wp_saturation_vapor_pressure(wp.float64(surfel_temperature[s]), law.formula_id)
-    m = surfel_mass[s]
-    slope = wp.float64(0.0)
-    if p_sat > p_c and m > wp.float64(0.0):
-        rel = sample_air_velocity(air, surfel_x[s]) - surfel_v[s]
-        slope = law.a + law.b * wp.float64(wp.length(rel))  # evaporating: Eq. 16, a + b |v|
-    elif can_condense != 0 and p_sat < p_c and m < surfel_max_mass[s]:
-        slope = law.a  # condensing: Eq. 17, b = 0
-    if slope <= wp.float64(0.0):
-        return
-    k = wp.float64(surfel_area[s]) * slope
     for n in range(PAIRS):
         c = pair_cell[s * PAIRS + n]
         if c >= 0:
             ijk = unflat_cell(c, air.ny, air.nz)
             wp.atomic_add(cell_stiffness, ijk[0], ijk[1], ijk[2], pair_weight[s * PAIRS + n] * k)
+
+
+@wp.kernel
+def vapor_stiffness_per_surfel(
+    pair_cell: wp.array(dtype=wp.int32),
+    pair_weight: wp.array(dtype=wp.float64),
+    surfel_x: wp.array(dtype=wp.vec3),
+    surfel_v: wp.array(dtype=wp.vec3),
+    surfel_area: wp.array(dtype=wp.float32),
+    surfel_temperature: wp.array(dtype=wp.float32),
+    surfel_mass: wp.array(dtype=wp.float64),
+    surfel_max_mass: wp.array(dtype=wp.float64),
+    can_condense: int,
+    air: AirGridView,
+    law: EvaporationLaw,
+    surfel_k: wp.array(dtype=wp.float64),
+):
+    """``surfel_stiffness`` per surfel, for the cell-major gather (hpcevap.exchange.gather) that sums
+    alpha_sc k_s into the cells: texels, whose stencils are static, on a GPU."""
+    s = wp.tid()
+    surfel_k[s] = surfel_stiffness(
+        pair_cell,
+        pair_weight,
+        s,
+        surfel_x,
+        surfel_v,
+        surfel_area,
+        surfel_temperature,
+        surfel_mass,
+        surfel_max_mass,
+        can_condense,
+        air,
+        law,
+    )
 
 
 @wp.kernel

@@ -8,7 +8,7 @@ from typing import Any
 
 import warp as wp
 
-from hpcevap.exchange import evaporation, heat, texture
+from hpcevap.exchange import evaporation, gather, heat, texture
 from hpcevap.exchange.cells import apply_cell_heat
 
 
@@ -132,24 +132,30 @@ def saturation_damping(x: Any, dt: float) -> None:
             ],
         )
     if "exchange.texture" in x.phases:
-        s = x.surface
-        L.launch(
-            "exchange.texture",
-            evaporation.vapor_stiffness,
-            s.count,
-            [
-                x.texel_pair_cell,
-                x.texel_pair_weight,
-                s.texel_x,
-                x.texel_v,
-                s.texel_area,
-                s.texel_temperature,
-                s.texel_mass,
-                s.texel_max_mass,
-                1,
-                *rest,
-            ],
-        )
+        s, g, ph = x.surface, x.texel_gather, "exchange.texture"
+        texels = [
+            x.texel_pair_cell,
+            x.texel_pair_weight,
+            s.texel_x,
+            x.texel_v,
+            s.texel_area,
+            s.texel_temperature,
+            s.texel_mass,
+            s.texel_max_mass,
+            1,
+            x.air_view,
+            x.law,
+        ]
+        if g is None:
+            L.launch(ph, evaporation.vapor_stiffness, s.count, [*texels, x.cell_phi])
+        else:
+            L.launch(ph, evaporation.vapor_stiffness_per_surfel, s.count, [*texels, x.texel_k])
+            g.launch(
+                L,
+                ph,
+                gather.gather_stiffness,
+                [x.texel_pair_cell, x.texel_pair_weight, x.texel_k, *x.shape[1:], x.cell_phi],
+            )
     ph = "exchange.texture" if "exchange.texture" in x.phases else "exchange.particle_evaporation"
     L.launch(ph, evaporation.saturation_damping, x.shape, [a.cell_temperature, x.volume, dt, x.cell_phi])
 
@@ -205,8 +211,10 @@ def particle_evaporation(x: Any, dt: float, damping: bool) -> None:
 
 
 def texture_exchange(x: Any, dt: float, damping: bool) -> None:
-    """Line 16: Algorithm 2 phases 1-3, then the latent heat into the rigid particles."""
-    L, a, s, ph = x.launcher, x.air, x.surface, "exchange.texture"
+    """Line 16: Algorithm 2 phases 1-3, then the latent heat into the rigid particles. The cells' sums by
+    the cell-major gather (``x.texel_gather``), else pair by pair in the texel kernels (``scatter``)."""
+    L, a, s, g, ph = x.launcher, x.air, x.surface, x.texel_gather, "exchange.texture"
+    scatter = int(g is None)
     L.launch(
         ph,
         texture.texel_estimate_balance,
@@ -224,12 +232,27 @@ def texture_exchange(x: Any, dt: float, damping: bool) -> None:
             x.cell_phi,
             int(damping),
             dt,
+            scatter,
             x.texel_pair_eva,
             x.texel_pair_cond,
             x.cell_eva_in,
             x.cell_cond_out,
         ],
     )
+    if g is not None:
+        g.launch(
+            L,
+            ph,
+            gather.gather_balance,
+            [
+                x.texel_pair_cell,
+                x.texel_pair_eva,
+                x.texel_pair_cond,
+                *x.shape[1:],
+                x.cell_eva_in,
+                x.cell_cond_out,
+            ],
+        )
     L.launch(
         ph,
         texture.cell_condensation_factor,
@@ -249,13 +272,32 @@ def texture_exchange(x: Any, dt: float, damping: bool) -> None:
             x.texel_rigid,
             s.texel_temperature,
             x.latent_on,
+            scatter,
             x.air_view,
             s.texel_mass,
+            x.texel_pair_net,
             x.cell_evaporated,
             x.cell_condensed,
             x.rigid_heat,
         ],
     )
+    if g is not None:
+        g.launch(
+            L,
+            ph,
+            gather.gather_update,
+            [
+                x.texel_pair_cell,
+                x.texel_pair_net,
+                x.texel_pair_eva,
+                x.texel_pair_cond,
+                x.cell_w_cond,
+                *x.shape[1:],
+                a.cell_vapor,
+                x.cell_evaporated,
+                x.cell_condensed,
+            ],
+        )
     if x.rigid_heat_on:
         r = x.rigids
         L.launch(

@@ -29,6 +29,7 @@ from hpcevap.air.sampling import air_grid_view
 from hpcevap.config import LoadedScene
 from hpcevap.exchange import boiling, steps
 from hpcevap.exchange.adjust import DONATION_COLUMNS, REMOVAL_MAX_COOLING_K, receiver_max_weight
+from hpcevap.exchange.gather import CellGather, stencil_candidates
 from hpcevap.exchange.neighbors import PAIRS, static_stencil
 from hpcevap.exchange.scan import InclusiveScan
 from hpcevap.launch import KernelLauncher
@@ -139,8 +140,10 @@ class ExchangeSystem(System):
         if surface is not None:
             self.texel_stencil = self._stencil(surface.texel_x.numpy(), surface.texel_normal.numpy())
             pairs(surface.count, "texel_pair_cell", dtype=wp.int32)
-            pairs(surface.count, "texel_pair_weight", "texel_pair_eva", "texel_pair_cond")
+            pairs(surface.count, "texel_pair_weight", "texel_pair_eva", "texel_pair_cond", "texel_pair_net")
             self.texel_v = wp.zeros(surface.count, dtype=wp.vec3, device=dev)
+            self.texel_k = wp.zeros(surface.count, dtype=wp.float64, device=dev)
+            """A_t (a + b |v|) per texel (``evaporation.surfel_stiffness``) for ``gather.gather_stiffness``"""
             # Latent heat of texel exchange goes to the texel's closest rigid particle (every texel has one
             # when its body has rigid particles), not only to texels without an Eq. 7 neighbourhood; -1 (no
             # heat booked) where that particle holds its temperature: a fixed rigid is a reservoir whose heat
@@ -198,6 +201,12 @@ class ExchangeSystem(System):
         apply and clear ``rigid_heat`` (with every rigid fixed nothing is ever added to it)."""
         if air.flags_static:
             steps.mask_static_surfels(self)  # line 12 once: the cell flags never change (AirSystem)
+        gather = "exchange.texture" in self.phases and not dev.is_cpu
+        self.texel_gather = self.texel_cell_gather() if gather else None
+        """Cell-major lists of the texel pairs (hpcevap.exchange.gather), on a GPU. None: the texel kernels
+        add into the cells pair by pair, as on the CPU, where Warp's ``atomic_add`` is a plain add on one
+        thread, nothing contends and texel order keeps the few cells a texture touches in cache; there the
+        gather's cell-major walk over the pair arrays only added passes (docs/performance.md)."""
 
     def _stencil(self, x: np.ndarray, normal: np.ndarray) -> tuple[wp.array, wp.array]:
         """§4.4: static surfels get their stencils once, on the host."""
@@ -207,6 +216,17 @@ class ExchangeSystem(System):
             wp.array(cells, dtype=wp.int32, device=self.device),
             wp.array(weights, dtype=wp.float64, device=self.device),
         )
+
+    def texel_cell_gather(self) -> CellGather:
+        """The cell-major lists of the texel pairs, on the host: the texel stencils are static (§4.4), and
+        with static cell flags so are the masked pairs (``mask_static_surfels`` ran at set-up). Built once
+        at set-up on a GPU (``texel_gather``); on the CPU only where a caller sets it, e.g. to check the
+        gather against the pair-by-pair sums."""
+        if self.air.flags_static:
+            cells = self.texel_pair_cell.numpy().reshape(-1, PAIRS, 1)
+        else:
+            cells = stencil_candidates(self.texel_stencil[0].numpy(), self.air.static_flag.numpy())
+        return CellGather(cells, self.device)
 
     def _phases(self) -> tuple[str, ...]:
         c, liq, srf = self.cfg, self.liquid is not None, self.surface is not None

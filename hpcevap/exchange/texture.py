@@ -12,7 +12,13 @@ flows INTO the cell, so subtracting it is a sign slip (it can make w_cond_c nega
 negative mass). The physically right bound on the cell after the update, m_c + E_c - w C_c >= 0, is
 w_cond_c = min((m_c + E_c) / C_c, 1), which we use.
 Phase 3 (lines 18-23): each pair's net transfer d = m_cond w_cond_c - m_eva is computed once; the texel adds
-sum_c d, each cell subtracts its d (float64 atomics).
+sum_c d, each cell subtracts its d.
+
+The per-cell sums (E_c and C_c of line 16, the cells' side of lines 18-23, the cumulative tallies) are added
+by the texel kernels pair by pair with ``scatter`` = 1 (float64 atomics: on the CPU, where nothing
+contends), else after them by a cell-major gather over the static texel pairs (hpcevap.exchange.gather: on a
+GPU, where thousands of atomics on one cell address serialise), the texel kernels then writing per-pair
+values only.
 
 Latent heat (config ``latent_heat``): the phase change happens at the texel, so the latent heat of the net
 transfer, L(T_t) sum_c d at the texel's temperature, is given to (condensation) or taken from (evaporation)
@@ -45,12 +51,14 @@ def texel_estimate_balance(
     cell_phi: wp.array3d(dtype=wp.float64),
     use_damping: int,
     dt: float,
+    scatter: int,
     pair_eva: wp.array(dtype=wp.float64),
     pair_cond: wp.array(dtype=wp.float64),
     cell_eva_in: wp.array3d(dtype=wp.float64),
     cell_cond_out: wp.array3d(dtype=wp.float64),
 ):
-    """Algorithm 2 lines 1-14 for texel t (its pairs are its own), plus the per-cell sums line 16 needs."""
+    """Algorithm 2 lines 1-14 for texel t (its pairs are its own), plus, with ``scatter``, the per-cell sums
+    line 16 needs (else ``gather.gather_balance`` adds them)."""
     t = wp.tid()
     rate = wp.float64(0.0)
     if air_weight(pair_weight, t) > wp.float64(0.0) and texel_area[t] > wp.float32(0.0):
@@ -93,11 +101,12 @@ def texel_estimate_balance(
             k = pair_cond[p] * w_cond
             pair_eva[p] = e
             pair_cond[p] = k
-            ijk = unflat_cell(c, air.ny, air.nz)
-            if e > wp.float64(0.0):
-                wp.atomic_add(cell_eva_in, ijk[0], ijk[1], ijk[2], e)
-            if k > wp.float64(0.0):
-                wp.atomic_add(cell_cond_out, ijk[0], ijk[1], ijk[2], k)
+            if scatter != 0:
+                ijk = unflat_cell(c, air.ny, air.nz)
+                if e > wp.float64(0.0):
+                    wp.atomic_add(cell_eva_in, ijk[0], ijk[1], ijk[2], e)
+                if k > wp.float64(0.0):
+                    wp.atomic_add(cell_cond_out, ijk[0], ijk[1], ijk[2], k)
 
 
 @wp.kernel
@@ -127,13 +136,18 @@ def texel_update(
     texel_rigid: wp.array(dtype=wp.int32),
     texel_temperature: wp.array(dtype=wp.float32),
     latent_on: int,
+    scatter: int,
     air: AirGridView,
     texel_mass: wp.array(dtype=wp.float64),
+    pair_net: wp.array(dtype=wp.float64),
     cell_evaporated: wp.array3d(dtype=wp.float64),
     cell_condensed: wp.array3d(dtype=wp.float64),
     rigid_heat: wp.array(dtype=wp.float64),
 ):
-    """Algorithm 2 lines 18-23: d = m_cond w_cond_c - m_eva once per pair; texel += d, cell -= d."""
+    """Algorithm 2 lines 18-23: d = m_cond w_cond_c - m_eva once per pair; texel += d, and, with ``scatter``,
+    cell -= d and the tallies, else d is stored per pair (``pair_net``) for ``gather.gather_update``: the
+    cell takes the very number the texel adds (recomputed there, a GPU may fuse m_cond w_cond_c - m_eva
+    into one FMA in one kernel and not in the other)."""
     t = wp.tid()
     net = wp.float64(0.0)
     for n in range(PAIRS):
@@ -144,12 +158,15 @@ def texel_update(
             cond = pair_cond[p] * cell_w_cond[ijk[0], ijk[1], ijk[2]]
             eva = pair_eva[p]
             d = cond - eva
-            if d != wp.float64(0.0):
-                wp.atomic_add(air.cell_vapor, ijk[0], ijk[1], ijk[2], -d)
-            if eva > wp.float64(0.0):
-                wp.atomic_add(cell_evaporated, ijk[0], ijk[1], ijk[2], eva)
-            if cond > wp.float64(0.0):
-                wp.atomic_add(cell_condensed, ijk[0], ijk[1], ijk[2], cond)
+            if scatter != 0:
+                if d != wp.float64(0.0):
+                    wp.atomic_add(air.cell_vapor, ijk[0], ijk[1], ijk[2], -d)
+                if eva > wp.float64(0.0):
+                    wp.atomic_add(cell_evaporated, ijk[0], ijk[1], ijk[2], eva)
+                if cond > wp.float64(0.0):
+                    wp.atomic_add(cell_condensed, ijk[0], ijk[1], ijk[2], cond)
+            else:
+                pair_net[p] = d
             net += d
     if net != wp.float64(0.0):
         # The balance factors bound m_t to [0, m_max] exactly in real arithmetic; rounding of the sums can

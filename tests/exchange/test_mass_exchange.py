@@ -14,9 +14,12 @@ from hpcevap.exchange.evaporation import (
     particle_evaporation_estimate,
     saturation_damping,
     vapor_stiffness,
+    vapor_stiffness_per_surfel,
 )
+from hpcevap.exchange.gather import CellGather, gather_balance, gather_stiffness, gather_update
 from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.exchange.texture import cell_condensation_factor, texel_estimate_balance, texel_update
+from hpcevap.launch import KernelLauncher
 
 from .synthetic import DEVICE, f32, f64, i32, make_grid, pairs_for, vec3
 
@@ -137,27 +140,32 @@ def test_particle_evaporation_conserves_mass_and_keeps_particles_non_negative(dt
         assert t.min() >= 273.16 - 1e-3
 
 
-def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True, device=DEVICE):
+def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True, device=DEVICE, gather=False):
+    """Algorithm 2 (with the stiffness of the damping) on the texels at x_t: the cells' sums pair by pair
+    (atomics) or, with ``gather``, by the cell-major gather over the pairs (hpcevap.exchange.gather)."""
     n = len(x_t)
     pc, pw = pairs_for(grid, x_t, device=device)
+    g = CellGather(pc.numpy().reshape(n, PAIRS, 1), wp.get_device(device)) if gather else None
+    launcher = KernelLauncher(device)
+    ny, nz = grid.shape[1:]
     mt, mmax = f64(m_t, device), f64(m_max, device)
     xs, ar, tt = vec3(x_t, device), f32(area, device), f32(t_t, device)
     phi = wp.zeros(grid.shape, dtype=wp.float64, device=device)
     if damping:
-        wp.launch(
-            vapor_stiffness,
-            dim=n,
-            inputs=[pc, pw, xs, vec3(np.zeros((n, 3)), device), ar, tt, mt, mmax, 1, grid.view(), LAW, phi],
-            device=device,
-        )
+        texels = [pc, pw, xs, vec3(np.zeros((n, 3)), device), ar, tt, mt, mmax, 1, grid.view(), LAW]
+        if g is None:
+            wp.launch(vapor_stiffness, dim=n, inputs=[*texels, phi], device=device)
+        else:
+            k = wp.zeros(n, dtype=wp.float64, device=device)
+            wp.launch(vapor_stiffness_per_surfel, dim=n, inputs=[*texels, k], device=device)
+            g.launch(launcher, "exchange.texture", gather_stiffness, [pc, pw, k, ny, nz, phi])
         wp.launch(
             saturation_damping,
             dim=grid.shape,
             inputs=[grid.cell_temperature, wp.float64(grid.volume), dt, phi],
             device=device,
         )
-    pe = wp.zeros(n * PAIRS, dtype=wp.float64, device=device)
-    pcond = wp.zeros(n * PAIRS, dtype=wp.float64, device=device)
+    pe, pcond, pnet = (wp.zeros(n * PAIRS, dtype=wp.float64, device=device) for _ in range(3))
     e_in, c_out, w_c, ev, co = (wp.zeros(grid.shape, dtype=wp.float64, device=device) for _ in range(5))
     wp.launch(
         texel_estimate_balance,
@@ -175,6 +183,7 @@ def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True, device=DE
             phi,
             int(damping),
             dt,
+            int(g is None),
             pe,
             pcond,
             e_in,
@@ -182,6 +191,8 @@ def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True, device=DE
         ],
         device=device,
     )
+    if g is not None:
+        g.launch(launcher, "exchange.texture", gather_balance, [pc, pe, pcond, ny, nz, e_in, c_out])
     wp.launch(
         cell_condensation_factor, dim=grid.shape, inputs=[grid.cell_vapor, e_in, c_out, w_c], device=device
     )
@@ -198,14 +209,23 @@ def run_algorithm2(grid, x_t, m_t, m_max, t_t, area, dt, damping=True, device=DE
             i32(np.zeros(n), device),
             tt,
             1,
+            int(g is None),
             grid.view(),
             mt,
+            pnet,
             ev,
             co,
             rigid_heat,
         ],
         device=device,
     )
+    if g is not None:
+        g.launch(
+            launcher,
+            "exchange.texture",
+            gather_update,
+            [pc, pnet, pe, pcond, w_c, ny, nz, grid.cell_vapor, ev, co],
+        )
     return mt.numpy(), w_c.numpy(), ev.numpy(), co.numpy(), rigid_heat.numpy()[0]
 
 
