@@ -33,11 +33,16 @@ def step(x: Any, dt: float) -> None:
     damping = x.cfg.saturation_limiter and (
         "exchange.particle_evaporation" in phases or "exchange.texture" in phases
     )
+    texture = "exchange.texture" in phases
+    if texture and damping:
+        open_texture_gate(x)  # the texels' damping stiffness is zero in steps the gate stays closed
     if damping:
         saturation_damping(x, dt)
     if "exchange.particle_evaporation" in phases:
         particle_evaporation(x, dt, damping)
-    if "exchange.texture" in phases:
+    if texture:
+        if "exchange.particle_evaporation" in phases or not damping:
+            open_texture_gate(x)  # the particles' vapour can open it
         gated_texture_exchange(x, dt, damping)
     if "exchange.particle_condensation" in phases:
         particle_condensation(x)
@@ -47,23 +52,35 @@ def step(x: Any, dt: float) -> None:
         launch_path_force(x, dt)
 
 
-def gated_texture_exchange(x: Any, dt: float, damping: bool) -> None:
-    """Line 16, only in steps where some texel can change (``texture_gate``: wet, or cold enough for the
-    most humid air cell to condense on it); a device-side branch, so the step stays one graph."""
+def open_texture_gate(x: Any) -> None:
+    """``x.texture_gate`` = 1 when some texel can change (``texture_gate``: wet, or cold enough for the
+    most humid air to condense on it), from the air as it is now."""
     L, s, ph = x.launcher, x.surface, "exchange.texture"
-    L.launch(ph, texture_gate.gate_reset, 1, [x.texture_gate, x.texture_pc_max])
+    L.launch(ph, texture_gate.gate_reset, 1, [x.texture_gate, x.texture_cell_max])
     cells = x.shape[0] * x.shape[1] * x.shape[2]
-    L.launch(ph, texture_gate.gate_max_vapor_pressure, padded(cells), [x.air_view, x.texture_pc_max])
+    L.launch(ph, texture_gate.gate_max_cell_state, padded(cells), [x.air_view, x.texture_cell_max])
     L.launch(
         ph,
         texture_gate.gate_texels,
         padded(s.count),
-        [s.texel_mass, s.texel_temperature, x.law.formula_id, x.texture_pc_max, x.texture_gate],
+        [
+            s.texel_mass,
+            s.texel_temperature,
+            x.law.formula_id,
+            wp.float64(x.air.cell_volume),
+            x.texture_cell_max,
+            x.texture_gate,
+        ],
     )
+
+
+def gated_texture_exchange(x: Any, dt: float, damping: bool) -> None:
+    """Line 16, only in steps where ``x.texture_gate`` is open; a device-side branch, so the step stays one
+    graph."""
 
     def run() -> None:
         texture_exchange(x, dt, damping)
-        L.launch(ph, texture_gate.count_step, 1, [x.texture_steps])
+        x.launcher.launch("exchange.texture", texture_gate.count_step, 1, [x.texture_steps])
 
     wp.capture_if(x.texture_gate, on_true=run)
 

@@ -146,16 +146,21 @@ def saturation_damping(x: Any, dt: float) -> None:
             x.air_view,
             x.law,
         ]
-        if g is None:
-            L.launch(ph, evaporation.vapor_stiffness, s.count, [*texels, x.cell_phi])
-        else:
-            L.launch(ph, evaporation.vapor_stiffness_per_surfel, s.count, [*texels, x.texel_k])
-            g.launch(
-                L,
-                ph,
-                gather.gather_stiffness,
-                [x.texel_pair_cell, x.texel_pair_weight, x.texel_k, *x.shape[1:], x.cell_phi],
-            )
+
+        def texel_stiffness() -> None:
+            if g is None:
+                L.launch(ph, evaporation.vapor_stiffness, s.count, [*texels, x.cell_phi])
+            else:
+                L.launch(ph, evaporation.vapor_stiffness_per_surfel, s.count, [*texels, x.texel_k])
+                g.launch(
+                    L,
+                    ph,
+                    gather.gather_stiffness,
+                    [x.texel_pair_cell, x.texel_pair_weight, x.texel_k, *x.shape[1:], x.cell_phi],
+                )
+
+        # A closed gate (``texture_gate``, opened just before) means every texel's stiffness is zero.
+        wp.capture_if(x.texture_gate, on_true=texel_stiffness)
     ph = "exchange.texture" if "exchange.texture" in x.phases else "exchange.particle_evaporation"
     L.launch(ph, evaporation.saturation_damping, x.shape, [a.cell_temperature, x.volume, dt, x.cell_phi])
 
