@@ -10,6 +10,14 @@ so stays a wall at every level instead of vanishing into coarse cells that are a
 operators stay symmetric and semi-definite (weighted graph Laplacians). Measured on the CPU, glass at
 32^3: 12 -> 10 PCG iterations; humid_box (no solids) unchanged.
 
+Open faces. Level 0 sets p = 0 at the ghost cell's centre, h / 2 outside an open face (weight 1, as a
+neighbour at distance h). A coarse cell of edge H = 2^l h has its centre H / 2 inside the face, so the same
+p = 0 point lies (H + h) / 2 from it: the face weighs H / ((H + h) / 2) = 2 / (1 + 2^-l) of a face between
+two cells of that level. Rediscretised with weight 1, the coarse problem's p = 0 would move H / 2 outside
+the face, level by level, and the coarse correction of the smooth modes that the open faces set would be
+off: sca_logo_tex (open x faces and a nozzle, 64^3, CPU) from p = 0 needed 21 PCG iterations with weight 1
+and 16 with this one (the closed drop box: 10).
+
 Transfers (cell-centred). Prolongation P is trilinear: per axis a fine cell takes 3/4 of its parent and 1/4
 of the parent's neighbour on its side (all of it from the parent where that neighbour lies outside the
 grid); restriction is R = P^T / 8 computed with the very same weights, so it is the exact transpose up to
@@ -125,6 +133,7 @@ def level_diagonal(
     wx: wp.array3d(dtype=wp.float32),
     wy: wp.array3d(dtype=wp.float32),
     wz: wp.array3d(dtype=wp.float32),
+    open_weight: wp.float64,
     diag: wp.array3d(dtype=wp.float64),
 ):
     """The diagonal of the level's operator, c0 + c1 (sum of its face weights + open faces), 0 for a cell that
@@ -139,7 +148,7 @@ def level_diagonal(
             wx[i, j, k] + wx[i + 1, j, k] + wy[i, j, k] + wy[i, j + 1, k] + wz[i, j, k] + wz[i, j, k + 1]
         )
         if op.dirichlet != 0:
-            n += wp.float64(op.open_count[i, j, k])
+            n += open_weight * wp.float64(op.open_count[i, j, k])
         d = op.c0 + op.c1 * n
     diag[i, j, k] = d
 
@@ -469,6 +478,12 @@ def coarsest_solve(
                 z[c[0], c[1], c[2]] = (r[c[0], c[1], c[2]] + c1 * sum_nb) / d
 
 
+def open_face_weight(level: int) -> float:
+    """The weight of an open (Dirichlet) face on ``level``, in units of a face between two of its cells
+    (module docstring, "Open faces")."""
+    return 2.0 / (1.0 + 2.0**-level)
+
+
 def coarse_shape(shape: tuple[int, int, int]) -> tuple[int, int, int]:
     return tuple((n + 1) // 2 for n in shape)  # type: ignore[return-value]
 
@@ -578,7 +593,8 @@ class Multigrid:
                 L.launch(self.phase, face_weights, corners, [cell_flag, *self.weights[0]])
             self.c1[lv] = c1 / 4.0**lv
             op = set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, self.c1[lv], dirichlet)
-            L.launch(self.phase, level_diagonal, self.shapes[lv], [op, *self.weights[lv], self.diag[lv]])
+            inputs = [op, *self.weights[lv], open_face_weight(lv), self.diag[lv]]
+            L.launch(self.phase, level_diagonal, self.shapes[lv], inputs)
 
     def apply(
         self,
