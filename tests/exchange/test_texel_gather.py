@@ -4,12 +4,13 @@ per-pair atomics add: the same float64 numbers, summed per cell in another order
 On the CPU (one lane per cell) the gather adds each cell's pairs in ascending pair index, starting from the
 cell's value, which is the order of the single-threaded atomics: equal bits is the tolerance there. On a GPU
 the lanes' partial sums are combined by a tree, so a cell's sum of n terms may differ by up to ~n eps of the
-sum of their magnitudes. A cell's terms are a step's transfers, far below the vapour the cell holds, and at
-test resolution n <= 400 (sca_logo: 47,800 candidates over 188 cells): a relative 1e-12 of each field's
-largest value is ~10^4 eps, room for that, for the few steps over which such differences feed back into the
-rates, and for the air's own GPU reductions. A wrong pair set is far outside it: leaving out one of
-sca_logo's 47,800 candidates moved the vapour by 5e-6 of its largest cell and the texel masses by 2e-5 over
-these 6 steps, the first stencil alone by 2e-3 and 7e-3."""
+sum of their magnitudes, and the air's own GPU reductions (block sums added by atomics in whatever order the
+blocks finish) round differently in every run; the pressure PCG stops at its tolerance from whichever
+iterate that gives, so the two runs' flows, and the vapour they carry, drift apart by more than rounding:
+2.9e-11 of the largest vapour after 6 steps of sca_logo_tex on an H100. A relative 1e-8 of each field's
+largest value on a GPU (equal bits on the CPU) leaves room for that and still sees a wrong pair set, which
+is far outside it: leaving out one of sca_logo's 47,800 candidates moved the vapour by 5e-6 of its largest
+cell and the texel masses by 2e-5 over these 6 steps, the first stencil alone by 2e-3 and 7e-3."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ def _same(a: np.ndarray, b: np.ndarray, device: str, what: str) -> None:
     if wp.get_device(device).is_cpu:
         np.testing.assert_array_equal(a, b, err_msg=what)
     else:
-        np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-12 * max(np.abs(b).max(), 1e-300), err_msg=what)
+        np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-8 * max(np.abs(b).max(), 1e-300), err_msg=what)
 
 
 @pytest.mark.parametrize("device", DEVICES)
