@@ -19,8 +19,9 @@ def particle_condensation(x: Any) -> None:
     L.launch(
         ph,
         condensation.wet_contact,
-        q.capacity,
-        [x.texel_grid.id, s.texel_x, q.particle_x, q.particle_active, x.contact_radius, s.texel_wet_time],
+        (q.capacity, x.texel_lanes),
+        [x.texel_bins, s.texel_x, q.particle_x, q.particle_active, x.contact_radius, s.texel_wet_time],
+        block_dim=x.texel_lanes,
     )
     if not x.emits:
         return
@@ -33,10 +34,11 @@ def particle_condensation(x: Any) -> None:
         [q.particle_active, free_rank, x.free_list, x.free_count],
     )
     threshold = wp.float64(x.cfg.emission_weight * q.base_mass)
+    lanes = 1 if L.device.is_cpu else condensation.SEED_LANES
     L.launch(
         ph,
         condensation.mark_ready_seeds,
-        s.seed_count,
+        (s.seed_count, lanes),
         [
             s.seed_texel_start,
             s.seed_texels,
@@ -46,12 +48,13 @@ def particle_condensation(x: Any) -> None:
             float(x.cfg.wet_exclusion_s),
             x.seed_scan.flags,
         ],
+        block_dim=lanes,
     )
     ready = x.seed_scan.run(L, ph)
     L.launch(
         ph,
         condensation.emit_particles,
-        s.seed_count,
+        (s.seed_count, lanes),
         [
             s.seed_x,
             s.seed_texel_start,
@@ -70,6 +73,7 @@ def particle_condensation(x: Any) -> None:
             q.particle_active,
             x.particles_emitted,
         ],
+        block_dim=lanes,
     )
 
 
@@ -220,9 +224,9 @@ def launch_path_force(x: Any, dt: float) -> None:
     L.launch(
         "exchange.path_force",
         path_force,
-        q.capacity,
+        (q.capacity, x.texel_lanes),
         [
-            x.texel_grid.id,
+            x.texel_bins,
             s.texel_x,
             s.texel_normal,
             s.texel_mass,
@@ -236,4 +240,5 @@ def launch_path_force(x: Any, dt: float) -> None:
             dt,
             q.particle_v,
         ],
+        block_dim=x.texel_lanes,
     )

@@ -32,6 +32,7 @@ from hpcevap.exchange.adjust import DONATION_COLUMNS, REMOVAL_MAX_COOLING_K, rec
 from hpcevap.exchange.gather import CellGather, stencil_candidates
 from hpcevap.exchange.neighbors import PAIRS, static_stencil
 from hpcevap.exchange.scan import InclusiveScan
+from hpcevap.exchange.texel_bins import build_texel_bins, texel_lanes
 from hpcevap.launch import KernelLauncher
 from hpcevap.system import System
 
@@ -165,9 +166,9 @@ class ExchangeSystem(System):
         )
         if liquid is not None and surface is not None:
             self.contact_radius = cfg.wet_contact_factor * float(liquid.spacing)
-            self.texel_grid = wp.HashGrid(128, 128, 128, device=dev)
             texel_radius = max(self.contact_radius, float(liquid.support_radius))
-            hashgrid.build(self.texel_grid, surface.texel_x, texel_radius)
+            self.texel_bins = build_texel_bins(surface.texel_x.numpy(), texel_radius, dev)
+            self.texel_lanes = texel_lanes(dev)
         if self.emits:
             self.free_scan = InclusiveScan(liquid.capacity, dev)
             self.seed_scan = InclusiveScan(surface.seed_count, dev)

@@ -11,6 +11,7 @@ import pytest
 import warp as wp
 
 from hpcevap.exchange.path_force import path_force
+from hpcevap.exchange.texel_bins import build_texel_bins, texel_lanes
 from hpcevap.surface.system import NEVER_WET_S
 
 DEVICES = [d.alias for d in wp.get_devices()]
@@ -64,14 +65,15 @@ def test_path_force_pulls_along_the_plane_toward_the_wet_side(device, wet):
     f32 = np.float32
 
     texels = wp.array(x_t.astype(f32), dtype=wp.vec3, device=device)
-    grid = wp.HashGrid(128, 128, 128, device=device)  # as ExchangeSystem builds it
-    grid.build(texels, R)
+    bins = build_texel_bins(x_t.astype(f32), R, wp.get_device(device))  # as ExchangeSystem builds them
+    lanes = texel_lanes(wp.get_device(device))
     v = wp.array(v0.astype(f32), dtype=wp.vec3, device=device)
     wp.launch(
         path_force,
-        dim=len(x_p),
+        dim=(len(x_p), lanes),
+        block_dim=lanes,
         inputs=[
-            grid.id,
+            bins,
             texels,
             wp.array(n_t.astype(f32), dtype=wp.vec3, device=device),
             wp.array(mass, dtype=wp.float64, device=device),

@@ -10,6 +10,7 @@ import warp as wp
 
 from hpcevap.config.exchange import ExchangeConfig
 from hpcevap.exchange.condensation import wet_contact
+from hpcevap.exchange.texel_bins import build_texel_bins, texel_lanes
 from hpcevap.model import init_warp
 
 init_warp()
@@ -31,14 +32,15 @@ def wet_texels(device: str, heights: np.ndarray, factor: float) -> tuple[np.ndar
     particle_x = np.column_stack([px.ravel(), py.ravel(), heights])
     radius = factor * S
     x_t = wp.array(texel_x.astype(np.float32), dtype=wp.vec3, device=device)
-    grid = wp.HashGrid(64, 64, 64, device=device)
-    grid.build(x_t, radius)
+    bins = build_texel_bins(texel_x.astype(np.float32), radius, wp.get_device(device))
+    lanes = texel_lanes(wp.get_device(device))
     wet_time = wp.full(len(texel_x), 100.0, dtype=wp.float32, device=device)
     wp.launch(
         wet_contact,
-        dim=len(particle_x),
+        dim=(len(particle_x), lanes),
+        block_dim=lanes,
         inputs=[
-            grid.id,
+            bins,
             x_t,
             wp.array(particle_x.astype(np.float32), dtype=wp.vec3, device=device),
             wp.ones(len(particle_x), dtype=wp.int32, device=device),
