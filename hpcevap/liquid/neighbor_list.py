@@ -333,8 +333,11 @@ def build_density_kernel(
     overflow: wp.array(dtype=wp.int32),
     particle_density: wp.array(dtype=float),
 ):
-    """Lists of this step and rho_i = sum_j m_j W_ij + sum_b psi_b W_ib (paper Eq. 6, Akinci 2012)."""
-    i = wp.tid()
+    """Lists of this step and rho_i = sum_j m_j W_ij + sum_b psi_b W_ib (paper Eq. 6, Akinci 2012). Threads
+    take the particles in the grid's cell order (``hash_grid_point_id``): a warp's queries then read the same
+    few cells instead of 32 scattered ones. Each particle's lists and sums are the same, whichever thread
+    computes them."""
+    i = wp.hash_grid_point_id(grid, wp.tid())
     if particle_active[i] == 0:
         nl.liquid_count[i] = 0
         nl.skin_count[i] = 0
