@@ -553,10 +553,12 @@ class Multigrid:
         self.res = [wp.zeros(s, dtype=wp.float64, device=dev) for s in shapes[:-1]]  # r - A z, restricted
         self.ops = [SevenPointOperator() for _ in shapes]  # built once, coefficients set per solve
         self.c1 = [0.0 for _ in shapes]
-        # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with as many sweeps each way as
-        # it has cells along its longest axis (enough to carry information across it), in one one-thread
-        # launch. An exact solve would fail on the singular all-Neumann operator of a closed box.
-        self.coarse_sweeps = max(2, max(shapes[-1]))
+        # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with one sweep each way fewer
+        # than it has cells along its longest axis, at least one, in one one-thread launch, whose dependent
+        # updates are its cost (~1 us each on a GPU). An exact solve would fail on the singular all-Neumann
+        # operator of a closed box. At 2^3 one sweep each way needs as many PCG iterations as 2 to 128
+        # (drop, sca_logo_tex at 64^3); at 8 x 2 x 2 (humid_channel) 4 instead of 8 cost one more.
+        self.coarse_sweeps = max(1, max(shapes[-1]) - 1)
         self.cells0 = int(np.prod(shapes[0]))
 
     @staticmethod
