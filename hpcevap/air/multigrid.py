@@ -274,20 +274,29 @@ def smooth(
 ):
     """One Gauss-Seidel half sweep over the cells with (i + j + k) % 2 == color: z_i = (r_i + c1 sum_nb z_nb)
     / d_i (the row of A solved for z_i). ``first``: start from z = 0, so the cells of this color get r / d
-    and all others 0 (the initial zeroing folded into the first half sweep)."""
+    and all others 0 (the initial zeroing folded into the first half sweep). Launched over (nx, ny,
+    ceil(nz / 2)): thread (i, j, m) owns the cells k = 2 m and 2 m + 1, one of each color, and updates the
+    one of ``color``; a thread per cell left half the threads idle."""
     if state[0] != 0:
         return
-    i, j, k = wp.tid()
-    d = diag[i, j, k]
-    mine = (i + j + k) % 2 == color
+    i, j, m = wp.tid()
+    nz = z.shape[2]
+    k = 2 * m + (i + j + color) % 2  # (i + j + k) % 2 == color
+    other = 4 * m + 1 - k  # the cell of the other color in the pair
     if first != 0:
-        v = wp.float64(0.0)
-        if mine and d > wp.float64(0.0):
-            v = r[i, j, k] / d
-        z[i, j, k] = v
+        if other < nz:
+            z[i, j, other] = wp.float64(0.0)
+        if k < nz:
+            v = wp.float64(0.0)
+            d = diag[i, j, k]
+            if d > wp.float64(0.0):
+                v = r[i, j, k] / d
+            z[i, j, k] = v
         return
-    if mine and d > wp.float64(0.0):
-        z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
+    if k < nz:
+        d = diag[i, j, k]
+        if d > wp.float64(0.0):
+            z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
 
 
 @wp.kernel
@@ -535,6 +544,8 @@ class Multigrid:
         while min(shapes[-1]) >= 4 and len(shapes) < max_levels:
             shapes.append(coarse_shape(shapes[-1]))
         self.shapes = shapes
+        self.pairs = [(nx, ny, (nz + 1) // 2) for nx, ny, nz in shapes]
+        """Launch size of a half sweep: a thread per pair of cells along z (``smooth``)."""
         sides = open_sides(face_type, static_flag)
         self.flag = [None]  # level 0 uses the system's cell_flag and open_count
         self.open = [None]
@@ -621,7 +632,7 @@ class Multigrid:
             return [d[lv], *self.weights[lv], int(lv > 0), self.c1[lv]]
 
         def sweep(lv: int, color: int, first: int) -> None:
-            L.launch(ph, smooth, self.shapes[lv], [color, first, self.r[lv], *operator(lv), zr[lv], state])
+            L.launch(ph, smooth, self.pairs[lv], [color, first, self.r[lv], *operator(lv), zr[lv], state])
 
         for lv in range(last):  # down: pre-smooth red then black, restrict the residual (red cells only)
             for s in range(self.sweeps):
