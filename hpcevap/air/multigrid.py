@@ -312,9 +312,11 @@ def prolong(
     other cells would never be read."""
     if state[0] != 0:
         return
-    i, j, k = wp.tid()
-    if (i + j + k) % 2 == color and diag[i, j, k] > wp.float64(0.0):
-        z[i, j, k] = z[i, j, k] + prolonged(coarse, i, j, k)
+    i, j, m = wp.tid()  # a thread per pair of cells along z, as ``smooth``
+    k = 2 * m + (i + j + color) % 2
+    if k < z.shape[2]:
+        if diag[i, j, k] > wp.float64(0.0):
+            z[i, j, k] = z[i, j, k] + prolonged(coarse, i, j, k)
 
 
 @wp.kernel
@@ -399,8 +401,9 @@ def residual(
     (their rows were just solved)."""
     if state[0] != 0:
         return
-    i, j, k = wp.tid()
-    if (i + j + k) % 2 == color:
+    i, j, m = wp.tid()  # a thread per pair of cells along z, as ``smooth``
+    k = 2 * m + (i + j + color) % 2
+    if k < z.shape[2]:
         res[i, j, k] = level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
 
 
@@ -545,7 +548,8 @@ class Multigrid:
             shapes.append(coarse_shape(shapes[-1]))
         self.shapes = shapes
         self.pairs = [(nx, ny, (nz + 1) // 2) for nx, ny, nz in shapes]
-        """Launch size of a half sweep: a thread per pair of cells along z (``smooth``)."""
+        """Launch size of the kernels of one color (``smooth``, ``residual``, ``prolong``): a thread per pair
+        of cells along z."""
         sides = open_sides(face_type, static_flag)
         self.flag = [None]  # level 0 uses the system's cell_flag and open_count
         self.open = [None]
@@ -640,13 +644,13 @@ class Multigrid:
                     sweep(lv, 0, int(s == 0))
                 sweep(lv, 1, 0)
             inputs = [0, self.r[lv], zr[lv], *operator(lv), self.res[lv], state]
-            L.launch(ph, residual, self.shapes[lv], inputs)
+            L.launch(ph, residual, self.pairs[lv], inputs)
             first = 0 if lv + 1 < last else -1  # the coarsest solve starts from z = 0 itself
             inputs = [0, self.res[lv], d[lv + 1], first, self.r[lv + 1], zr[lv + 1], state]
             L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
         L.launch(ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], *operator(last), zr[last], state])
         for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
-            L.launch(ph, prolong, self.shapes[lv], [0, zr[lv + 1], d[lv], zr[lv], state])
+            L.launch(ph, prolong, self.pairs[lv], [0, zr[lv + 1], d[lv], zr[lv], state])
             for s in range(self.sweeps):
                 sweep(lv, 1, 0)
                 if lv > 0 or s < self.sweeps - 1:
