@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.exchange.texel_bins import TexelBins, bin_hi, bin_lo
+from hpcevap.exchange.texel_bins import TexelBins, bin_hi, bin_lo, box_bin, box_bins
 
 SEED_LANES = 256
 """Threads per seed on a GPU."""
@@ -148,11 +148,9 @@ def wet_contact(
     x = particle_x[i]
     lo = bin_lo(bins, x, radius)
     hi = bin_hi(bins, x, radius)
-    for bx in range(lo[0], hi[0] + 1):
-        for by in range(lo[1], hi[1] + 1):
-            for bz in range(lo[2], hi[2] + 1):
-                c = (bx * bins.ny + by) * bins.nz + bz
-                for k in range(bins.start[c] + lane, bins.start[c + 1], wp.block_dim()):
-                    t = bins.texel[k]
-                    if wp.length(texel_x[t] - x) <= radius:
-                        texel_wet_time[t] = 0.0
+    for q in range(box_bins(lo, hi)):
+        c = box_bin(bins, lo, hi, q)
+        for k in range(bins.start[c] + lane, bins.start[c + 1], wp.block_dim()):
+            t = bins.texel[k]
+            if wp.length(texel_x[t] - x) <= radius:
+                texel_wet_time[t] = 0.0

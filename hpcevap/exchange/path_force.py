@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.exchange.texel_bins import TexelBins, bin_hi, bin_lo
+from hpcevap.exchange.texel_bins import TexelBins, bin_hi, bin_lo, box_bin, box_bins
 
 
 @wp.kernel
@@ -49,23 +49,21 @@ def path_force(
     n = wp.vec3(0.0)
     lo = bin_lo(bins, x, radius)
     hi = bin_hi(bins, x, radius)
-    for bx in range(lo[0], hi[0] + 1):
-        for by in range(lo[1], hi[1] + 1):
-            for bz in range(lo[2], hi[2] + 1):
-                c = (bx * bins.ny + by) * bins.nz + bz
-                for k in range(bins.start[c] + lane, bins.start[c + 1], wp.block_dim()):
-                    t = bins.texel[k]
-                    r = texel_x[t] - x
-                    dist = wp.length(r)
-                    if dist < radius:
-                        w = 1.0 - dist / radius
-                        fill = float(0.0)  # noqa: UP018 (Warp: a variable changed inside a dynamic loop must not be a literal)
-                        if texel_max_mass[t] > wp.float64(0.0):
-                            fill = float(texel_mass[t] / texel_max_mass[t])
-                        omega = wp.max(fill, wp.exp(-texel_wet_time[t] / wp.max(tau, 1.0e-6)))
-                        d += w * omega * r
-                        n += w * texel_normal[t]
-                        w_sum += w
+    for q in range(box_bins(lo, hi)):
+        c = box_bin(bins, lo, hi, q)
+        for k in range(bins.start[c] + lane, bins.start[c + 1], wp.block_dim()):
+            t = bins.texel[k]
+            r = texel_x[t] - x
+            dist = wp.length(r)
+            if dist < radius:
+                w = 1.0 - dist / radius
+                fill = float(0.0)  # noqa: UP018 (Warp: a variable changed inside a dynamic loop must not be a literal)
+                if texel_max_mass[t] > wp.float64(0.0):
+                    fill = float(texel_mass[t] / texel_max_mass[t])
+                omega = wp.max(fill, wp.exp(-texel_wet_time[t] / wp.max(tau, 1.0e-6)))
+                d += w * omega * r
+                n += w * texel_normal[t]
+                w_sum += w
     w_sum = wp.tile_sum(wp.tile(w_sum))[0]
     d = wp.tile_sum(wp.tile(d, preserve_type=True))[0]
     n = wp.tile_sum(wp.tile(n, preserve_type=True))[0]

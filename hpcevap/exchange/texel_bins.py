@@ -85,3 +85,21 @@ def bin_hi(b: TexelBins, x: wp.vec3, r: float) -> wp.vec3i:
         wp.min(int(wp.floor(q[1])), b.ny - 1),
         wp.min(int(wp.floor(q[2])), b.nz - 1),
     )
+
+
+@wp.func
+def box_bins(lo: wp.vec3i, hi: wp.vec3i) -> int:
+    """How many bins the box from ``bin_lo`` to ``bin_hi`` holds (0 where it misses the grid)."""
+    n = wp.max(hi[0] - lo[0] + 1, 0) * wp.max(hi[1] - lo[1] + 1, 0) * wp.max(hi[2] - lo[2] + 1, 0)
+    return n
+
+
+@wp.func
+def box_bin(b: TexelBins, lo: wp.vec3i, hi: wp.vec3i, q: int) -> int:
+    """The flat index of the q-th bin of the box (z fastest)."""
+    sy = hi[1] - lo[1] + 1
+    sz = hi[2] - lo[2] + 1
+    bx = lo[0] + q // (sy * sz)
+    by = lo[1] + (q // sz) % sy
+    bz = lo[2] + q % sz
+    return (bx * b.ny + by) * b.nz + bz

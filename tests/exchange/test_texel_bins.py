@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from hpcevap.exchange.condensation import wet_contact
-from hpcevap.exchange.texel_bins import MAX_BINS, build_texel_bins, texel_lanes
+from hpcevap.exchange.texel_bins import MAX_BINS, build_texel_bins
 from hpcevap.model import init_warp
+
+from .test_wetting import contact
 
 init_warp()
 
@@ -33,31 +34,14 @@ def test_wet_contact_marks_exactly_the_texels_within_reach(device: str, radius: 
             [[1.0, 1.0, 1.0], [-1.0, 0.0, 0.04], [0.0, 0.0, -0.5]],
         ]
     ).astype(np.float32)
-    dev = wp.get_device(device)
-    bins = build_texel_bins(texel_x, radius, dev)
-    lanes = texel_lanes(dev)
-    wet_time = wp.full(len(texel_x), 100.0, dtype=wp.float32, device=device)
     active = np.ones(len(particle_x), dtype=np.int32)
     active[1] = 0  # an inactive particle wets nothing
-    wp.launch(
-        wet_contact,
-        dim=(len(particle_x), lanes),
-        block_dim=lanes,
-        inputs=[
-            bins,
-            wp.array(texel_x, dtype=wp.vec3, device=device),
-            wp.array(particle_x, dtype=wp.vec3, device=device),
-            wp.array(active, dtype=wp.int32, device=device),
-            radius,
-            wet_time,
-        ],
-        device=device,
-    )
+    wet = contact(device, texel_x, particle_x, active, radius)
     # float32 distances, as the kernel computes them
     d = np.linalg.norm(texel_x[None, :, :] - particle_x[active == 1][:, None, :], axis=2)
     expected = (d <= np.float32(radius)).any(axis=0)
     assert expected.sum() > 50  # the near-wall particles do reach texels
-    np.testing.assert_array_equal(wet_time.numpy() == 0.0, expected)
+    np.testing.assert_array_equal(wet, expected)
 
 
 def test_a_sparse_spread_of_texels_gets_coarser_bins_not_a_huge_grid() -> None:

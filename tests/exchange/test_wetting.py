@@ -30,10 +30,19 @@ def wet_texels(device: str, heights: np.ndarray, factor: float) -> tuple[np.ndar
     p = np.arange(-3, 4) * S
     px, py = np.meshgrid(p, p, indexing="ij")
     particle_x = np.column_stack([px.ravel(), py.ravel(), heights])
-    radius = factor * S
-    x_t = wp.array(texel_x.astype(np.float32), dtype=wp.vec3, device=device)
-    bins = build_texel_bins(texel_x.astype(np.float32), radius, wp.get_device(device))
-    lanes = texel_lanes(wp.get_device(device))
+    active = np.ones(len(particle_x), dtype=np.int32)
+    return contact(device, texel_x, particle_x, active, factor * S), texel_x
+
+
+def contact(
+    device: str, texel_x: np.ndarray, particle_x: np.ndarray, active: np.ndarray, radius: float
+) -> np.ndarray:
+    """The texels that ``wet_contact`` marks wet (float32 positions, as the systems hold them), launched as
+    ExchangeSystem launches it: static bins, a block of ``texel_lanes`` per particle."""
+    dev = wp.get_device(device)
+    texel_x = texel_x.astype(np.float32)
+    bins = build_texel_bins(texel_x, radius, dev)
+    lanes = texel_lanes(dev)
     wet_time = wp.full(len(texel_x), 100.0, dtype=wp.float32, device=device)
     wp.launch(
         wet_contact,
@@ -41,15 +50,15 @@ def wet_texels(device: str, heights: np.ndarray, factor: float) -> tuple[np.ndar
         block_dim=lanes,
         inputs=[
             bins,
-            x_t,
+            wp.array(texel_x, dtype=wp.vec3, device=device),
             wp.array(particle_x.astype(np.float32), dtype=wp.vec3, device=device),
-            wp.ones(len(particle_x), dtype=wp.int32, device=device),
+            wp.array(active.astype(np.int32), dtype=wp.int32, device=device),
             radius,
             wet_time,
         ],
         device=device,
     )
-    return wet_time.numpy() == 0.0, texel_x
+    return wet_time.numpy() == 0.0
 
 
 @pytest.mark.parametrize("device", DEVICES)
