@@ -63,14 +63,13 @@ def open_texture_gate(x: Any) -> None:
         ph,
         texture_gate.gate_texels,
         padded(s.count),
-        [
-            s.texel_mass,
-            s.texel_temperature,
-            x.law.formula_id,
-            wp.float64(x.air.cell_volume),
-            x.texture_cell_max,
-            x.texture_gate,
-        ],
+        [s.texel_mass, s.texel_temperature, x.texture_cell_max, x.texture_gate],
+    )
+    L.launch(
+        ph,
+        texture_gate.gate_cold_texel,
+        1,
+        [x.law.formula_id, wp.float64(x.air.cell_volume), x.texture_cell_max, x.texture_gate],
     )
 
 

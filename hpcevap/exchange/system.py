@@ -94,8 +94,9 @@ class ExchangeSystem(System):
         self.particles_merged = wp.zeros(1, dtype=wp.int32, device=dev)
         self.texture_gate = wp.zeros(1, dtype=wp.int32, device=dev)
         """1 when some texel can change this step (``texture_gate``): Algorithm 2 runs only then"""
-        self.texture_cell_max = wp.zeros(2, dtype=wp.float64, device=dev)
-        """the largest vapour mass [kg] and temperature [K] over the air cells, the gate's bound on p_c"""
+        self.texture_cell_max = wp.zeros(3, dtype=wp.float64, device=dev)
+        """the largest vapour mass [kg] and temperature [K] over the air cells (the gate's bound on p_c), and
+        the coldest texel's temperature [K]"""
         self.texture_steps = wp.zeros(1, dtype=wp.int32, device=dev)
         """steps in which Algorithm 2 ran (a diagnostic of the skip)"""
 

@@ -9,8 +9,8 @@ vapour mass and the largest temperature over the air cells: p_c is the product o
 of cell values, so it can exceed every cell's own vapour pressure (a humid cold cell beside a dry hot one)
 but never R_w max(m) max(T) / V. The gate drives a ``wp.capture_if`` (a conditional node inside the step's
 CUDA graph), so a dry plate hotter than the dew point of all the air, as the drop scenes' 150 degC plate,
-costs two light passes instead of Algorithm 2's three kernels over every texel. Closed, it is exact: every
-texel's transfer and its damping stiffness (``evaporation.surfel_stiffness``) are zero.
+costs two light passes (and one thread) instead of Algorithm 2's three kernels over every texel. Closed, it
+is exact: every texel's transfer and its damping stiffness (``evaporation.surfel_stiffness``) are zero.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ def gate_reset(gate: wp.array(dtype=wp.int32), cell_max: wp.array(dtype=wp.float
     gate[0] = 0
     cell_max[0] = wp.float64(0.0)
     cell_max[1] = wp.float64(0.0)
+    cell_max[2] = wp.float64(1.0e300)
 
 
 @wp.kernel
@@ -53,23 +54,38 @@ def gate_max_cell_state(air: AirGridView, cell_max: wp.array(dtype=wp.float64)):
 def gate_texels(
     texel_mass: wp.array(dtype=wp.float64),
     texel_temperature: wp.array(dtype=wp.float32),
+    cell_max: wp.array(dtype=wp.float64),
+    gate: wp.array(dtype=wp.int32),
+):
+    """gate = 1 when some texel is wet, and cell_max[2] = the coldest texel's temperature. Launched over
+    whole blocks: a block's any and minimum, then one store and one atomic per block."""
+    t = wp.tid()
+    wet = 0
+    temp = wp.float64(1.0e300)
+    if t < texel_mass.shape[0]:
+        if texel_mass[t] > wp.float64(0.0):
+            wet = 1
+        temp = wp.float64(texel_temperature[t])
+    block_wet = wp.tile_max(wp.tile(wet))
+    block_min = wp.tile_min(wp.tile(temp))
+    if t % wp.block_dim() == 0:
+        if block_wet[0] != 0:
+            gate[0] = 1
+        wp.atomic_min(cell_max, 2, block_min[0])
+
+
+@wp.kernel
+def gate_cold_texel(
     formula_id: int,
     cell_volume: wp.float64,
     cell_max: wp.array(dtype=wp.float64),
     gate: wp.array(dtype=wp.int32),
 ):
-    """gate = 1 when some texel can change. Launched over whole blocks: one store per block whose texels
-    include one, not one per texel on one address."""
-    t = wp.tid()
+    """gate = 1 when the coldest texel's saturation pressure is no more than the bound on p_c: p_sat is
+    non-decreasing in T (the formula, clamped at the ambient pressure), so some dry texel can condense
+    exactly when the coldest one can, and one p_sat is evaluated instead of one per texel."""
     p_bound = wp_vapor_pressure(cell_max[0], cell_volume, cell_max[1])
-    can_change = 0
-    if t < texel_mass.shape[0]:
-        if texel_mass[t] > wp.float64(0.0):
-            can_change = 1
-        elif wp_saturation_vapor_pressure(wp.float64(texel_temperature[t]), formula_id) <= p_bound:
-            can_change = 1
-    block_any = wp.tile_max(wp.tile(can_change))
-    if t % wp.block_dim() == 0 and block_any[0] != 0:
+    if wp_saturation_vapor_pressure(cell_max[2], formula_id) <= p_bound:
         gate[0] = 1
 
 
