@@ -22,7 +22,9 @@ Every surface particle within about one cell of air therefore exchanges with it,
 
 Liquid particles move, so their pairs are rebuilt every step on the device (``particle_cell_pairs``). Rigid
 particles and texels are static (§4.4: "calculated only once"): their geometric stencil is set up once on the
-host (``static_stencil``) and only re-masked each step (``mask_static_pairs``), because liquid cells move.
+host (``static_stencil``) and only re-masked (``mask_static_pairs``) in steps whose cell flags differ from
+those of the last masking (``flags_changed``), because liquid cells move; the masked pairs are a function of
+the static stencils and the flags alone, so in a step with the same flags they are the same.
 A texel sits exactly on the rigid's surface, so its stencil can fall entirely into solid cells; the host
 therefore also stores a second stencil one cell edge out along the outward normal, used when the first has no
 air cell. Cells whose centre lies behind the surfel (on the rigid's other side) are left out of both.
@@ -33,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from hpcevap.air.pcg import padded_cell
 from hpcevap.air.sampling import AirGridView
 
 PAIRS = 8
@@ -233,3 +236,30 @@ def static_stencil(
     cells = np.stack([c0, c1], axis=1).reshape(-1)
     weights = np.stack([w0, w1], axis=1).reshape(-1)
     return cells.astype(np.int32), weights
+
+
+@wp.kernel
+def clear_flag(flag: wp.array(dtype=wp.int32)):
+    flag[0] = 0
+
+
+@wp.kernel
+def flags_changed(
+    cell_flag: wp.array3d(dtype=wp.int32),
+    masked_flag: wp.array3d(dtype=wp.int32),
+    changed: wp.array(dtype=wp.int32),
+):
+    """changed = 1 when some cell's flag differs from ``masked_flag`` (the flags of the last masking, -1
+    before the first), which takes the current flags. Launched over the cells padded to whole blocks: one
+    store per block with a change."""
+    t = wp.tid()
+    c = padded_cell(t, cell_flag.shape[0], cell_flag.shape[1], cell_flag.shape[2])
+    d = 0
+    if c[0] >= 0:
+        f = cell_flag[c[0], c[1], c[2]]
+        if f != masked_flag[c[0], c[1], c[2]]:
+            d = 1
+            masked_flag[c[0], c[1], c[2]] = f
+    block = wp.tile_max(wp.tile(d))
+    if t % wp.block_dim() == 0 and block[0] != 0:
+        changed[0] = 1

@@ -13,7 +13,7 @@ import warp as wp
 
 from hpcevap.exchange import texture_gate
 from hpcevap.exchange.cells import clear_cell_scratch
-from hpcevap.exchange.neighbors import mask_static_pairs, particle_cell_pairs
+from hpcevap.exchange.neighbors import clear_flag, flags_changed, mask_static_pairs, particle_cell_pairs
 from hpcevap.exchange.steps_heat_mass import (
     heat_transfer,
     particle_evaporation,
@@ -85,8 +85,9 @@ def gated_texture_exchange(x: Any, dt: float, damping: bool) -> None:
 
 
 def neighbors(x: Any) -> None:
-    """Line 12. Particles every step; static stencils re-masked because liquid cells move (only then: with
-    static cell flags ``ExchangeSystem`` masks them once at set-up, ``mask_static_surfels``)."""
+    """Line 12. Particles every step; static stencils re-masked in steps whose cell flags changed (liquid
+    cells move; with static cell flags ``ExchangeSystem`` masks them once at set-up,
+    ``mask_static_surfels``)."""
     L, ph = x.launcher, "exchange.neighbors"
     L.launch(
         ph,
@@ -109,7 +110,10 @@ def neighbors(x: Any) -> None:
             ],
         )
     if not x.air.flags_static:
-        mask_static_surfels(x)
+        L.launch(ph, clear_flag, 1, [x.masks_stale])
+        cells = x.shape[0] * x.shape[1] * x.shape[2]
+        L.launch(ph, flags_changed, padded(cells), [x.air.cell_flag, x.masked_flag, x.masks_stale])
+        wp.capture_if(x.masks_stale, on_true=lambda: mask_static_surfels(x))
 
 
 def mask_static_surfels(x: Any) -> None:

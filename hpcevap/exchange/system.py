@@ -202,6 +202,10 @@ class ExchangeSystem(System):
         self.rigid_heat_on = self.rigids is not None and bool(cfg.latent_heat) and not self.rigids.all_fixed
         """Some rigid particle takes latent heat from its texels (``texel_rigid``): only then does the step
         apply and clear ``rigid_heat`` (with every rigid fixed nothing is ever added to it)."""
+        self.masked_flag = wp.full(self.shape, -1, dtype=wp.int32, device=dev)
+        """The cell flags the static surfels' pairs were last masked with (-1: not yet)."""
+        self.masks_stale = wp.zeros(1, dtype=wp.int32, device=dev)
+        """1 in a step whose cell flags differ from ``masked_flag``: the masking runs then only."""
         if air.flags_static:
             steps.mask_static_surfels(self)  # line 12 once: the cell flags never change (AirSystem)
         gather = "exchange.texture" in self.phases and not dev.is_cpu
