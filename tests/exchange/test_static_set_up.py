@@ -18,7 +18,7 @@ from hpcevap.simulation import Simulation
 from hpcevap.surface.system import NEVER_WET_S
 from tests.exchange.scenes import SCENES, TEST_RESOLUTION
 
-FLAG_WORK = ("reset_flags", "mark_liquid", "mask_static_pairs", "advance_wetting_history")
+FLAG_WORK = ("reset_flags", "mark_liquid", "flags_changed", "mask_static_pairs", "advance_wetting_history")
 PREPARE = ("face_weights", "coarsen_flags", "coarsen_weights", "level_diagonal")  # Multigrid.prepare
 
 
@@ -63,8 +63,10 @@ def test_with_liquid_the_flag_work_runs_every_step() -> None:
     m = _model("drop")
     assert m.liquid is not None and not m.air.flags_static and m.surface.tracks_wetting
     k = _kernels_per_step(m)
-    assert k["reset_flags"] == k["mark_liquid"] == k["advance_wetting_history"] == 1, k
-    assert k["mask_static_pairs"] == 2  # rigid particles and texels
+    assert k["reset_flags"] == k["mark_liquid"] == k["advance_wetting_history"] == k["flags_changed"] == 1, k
+    # the rigid particles' and the texels' pairs, re-masked in a step whose flags changed
+    # (tests/exchange/test_mask_gate.py)
+    assert k["mask_static_pairs"] in (0, 2), k
     assert k["face_weights"] == 1 and k["level_diagonal"] == m.air.pressure_solver.preconditioner.levels
 
 
