@@ -32,6 +32,28 @@ def padded(n: int) -> int:
     return (n + BLOCK - 1) // BLOCK * BLOCK
 
 
+WARP_LANES = 32
+"""Threads of a GPU warp: the most lanes ``item_lanes`` gives one item."""
+
+FILL_THREADS = 1 << 18
+"""Threads that keep a large GPU busy (an H100: 132 SMs x 2,048 resident threads ~ 2.7e5)."""
+
+
+def item_lanes(device: wp.context.Device, items: int) -> int:
+    """Threads per item (a particle) for a kernel that splits an item's neighbour loop over a block and adds
+    the lanes with ``tile_sum``: 1 on the CPU (Warp's CPU blocks are one lane wide, and the serial order is
+    kept); on a GPU the power of two, at most a warp, that brings ``items`` up to ``FILL_THREADS`` threads.
+    A thread per item of a few thousand particles walks its ~100 neighbours one dependent load after another
+    with the card nearly empty (the drop's 1,213 particles: 0.25 ms a PCISPH density pass on an H100);
+    260,000 particles fill it with one thread each."""
+    if device.is_cpu:
+        return 1
+    lanes = 1
+    while lanes < WARP_LANES and items * lanes * 2 <= FILL_THREADS:
+        lanes *= 2
+    return lanes
+
+
 RECORDED_LAUNCHES = 512
 """Recorded CPU launches kept (least recently used dropped first; an adaptive dt makes new ones)."""
 

@@ -122,26 +122,29 @@ def pcisph_pressure_kernel(
     around x_i out to h + d_i + max d. A boundary particle within h of x*_i was within h + d_i of x_i:
     the lists serve while d_i fits the skin, else x*_i's boundary cell is read (its row holds every one
     within R > h). The compression goes to ``particle_measure`` (-1: inactive), which ``reductions``
-    sums."""
-    i = wp.tid()
+    sums. A block of ``liq.lanes`` threads per particle (``launch.item_lanes``): lane l takes the list
+    entries l, l + B, ..., lane 0 alone a grid search, and ``tile_sum`` adds the lanes."""
+    i, lane = wp.tid()
     if solver_state[CONVERGED] != 0:
         return
     if particle_active[i] == 0:
-        particle_measure[i] = -1.0
+        if lane == 0:
+            particle_measure[i] = -1.0
         return
+    lanes = wp.block_dim()
     h = params.h
     xi = particle_x_pred[i]
     d_i = wp.length(xi - particle_x[i])
     rho = wp.float32(0.0)
     reach = d_i + solver_error[DISPLACEMENT]
     if reach <= nl.skin:
-        for k in range(nl.liquid_count[i]):
+        for k in range(lane, nl.liquid_count[i], lanes):
             j = liquid_neighbour(nl, i, k)
             rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
-        for k in range(nl.skin_count[i]):
+        for k in range(lane, nl.skin_count[i], lanes):
             j = skin_neighbour(nl, i, k)
             rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
-    else:
+    elif lane == 0:
         q = wp.hash_grid_query(grid, particle_x[i], h + reach)
         j = wp.int32(0)
         while wp.hash_grid_query_next(q, j):
@@ -149,21 +152,23 @@ def pcisph_pressure_kernel(
                 rho += float(particle_mass[j]) * cubic_w(wp.length(xi - particle_x_pred[j]), h)
         wp.atomic_add(searches, SEARCHES, 1)
     if d_i <= nl.skin:
-        for k in range(nl.boundary_count[i]):
+        for k in range(lane, nl.boundary_count[i], lanes):
             b = boundary_neighbour(nl, i, k)
             rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
-        for k in range(nl.boundary_skin_count[i]):
+        for k in range(lane, nl.boundary_skin_count[i], lanes):
             b = boundary_skin_neighbour(nl, i, k)
             rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
     elif params.has_rigid != 0:
         cell = boundary_cell(cells, xi)
         if cell >= 0:
-            for k in range(cells.start[cell], cells.start[cell + 1]):
+            for k in range(cells.start[cell] + lane, cells.start[cell + 1], lanes):
                 b = cells.index[k]
                 rho += boundary_psi[b] * cubic_w(wp.length(xi - boundary_x[b]), h)
-    err = rho - params.rest_density
-    particle_pressure_next[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
-    particle_measure[i] = wp.max(err, 0.0) / params.rest_density
+    rho = wp.tile_sum(wp.tile(rho))[0]
+    if lane == 0:
+        err = rho - params.rest_density
+        particle_pressure_next[i] = wp.max(particle_pressure[i] + delta_dt2 * err, 0.0)
+        particle_measure[i] = wp.max(err, 0.0) / params.rest_density
 
 
 @wp.kernel
@@ -329,7 +334,8 @@ def solve(liq: LiquidSystem, dt: float) -> None:
 
     def iteration() -> None:
         # the check between the passes: a converged step keeps at least the pressures it judged
-        L.launch("liquid.pressure", pcisph_pressure_kernel, n, pressure_args)
+        lanes = liq.lanes
+        L.launch("liquid.pressure", pcisph_pressure_kernel, (n, lanes), pressure_args, block_dim=lanes)
         L.launch("liquid.pressure", reductions.reduce_measure, padded(n), measure_args)
         L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
         L.launch("liquid.pressure", pcisph_keep_judged_kernel, n, keep_args)

@@ -21,7 +21,7 @@ from hpcevap import hashgrid
 from hpcevap.config import LoadedScene
 from hpcevap.errors import SceneError
 from hpcevap.geometry.shapes_device import DeviceShapes
-from hpcevap.launch import KernelLauncher, padded
+from hpcevap.launch import KernelLauncher, item_lanes, padded
 from hpcevap.liquid import heat_cleary_monaghan1999 as heat
 from hpcevap.liquid import pcisph
 from hpcevap.liquid.boundary_akinci2012 import boundary_psi_kernel, layered_boundary
@@ -116,6 +116,8 @@ class LiquidSystem(System):
         self.initial_count = len(x0)
         self.capacity = max(int(np.ceil(self.initial_count * cfg.capacity_factor)), cfg.min_capacity, 1)
         cap, n0 = self.capacity, self.initial_count
+        self.lanes = item_lanes(dev, cap)
+        """threads per particle of the kernels that split its neighbour loop (``launch.item_lanes``)"""
         dom = scene.config.domain
         self.park_origin = wp.vec3(*(np.asarray(dom.origin_m) + np.asarray(dom.size_m) + 100.0))
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import KernelLauncher, item_lanes
 from hpcevap.liquid import pcisph
 from hpcevap.liquid.kernels import SphParams, cubic_dw_np, cubic_w_np
 from hpcevap.liquid.neighbor_list import (
@@ -152,8 +152,15 @@ def test_full_lists_count_what_they_leave_out(device: str) -> None:
     assert overflow.numpy()[OVERFLOWS] == int(np.sum(np.maximum(found - 5, 0)))
 
 
-def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """rho* from PCISPH's pressure pass at x* = x + shift (lists of x) and the brute-force sum at x*."""
+def _lane_counts(device: str, n: int) -> list[int]:
+    """The pressure pass's lanes per particle to test: one, and what ``item_lanes`` gives n particles (32 on
+    a GPU, 1 on the CPU)."""
+    return sorted({1, item_lanes(wp.get_device(device), n)})
+
+
+def _predicted_density(device: str, shift: np.ndarray, lanes: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """rho* from PCISPH's pressure pass at x* = x + shift (lists of x), ``lanes`` threads per particle, and
+    the brute-force sum at x*."""
     x, xb, mass, psi, active, h, nl, overflow, _, (launcher, args, grid) = _setup(device)
     n = len(x)
     x_pred = (x + shift).astype(np.float32)
@@ -171,10 +178,11 @@ def _predicted_density(device: str, shift: np.ndarray) -> tuple[np.ndarray, np.n
     launcher.launch(
         "liquid.pressure",
         pcisph.pcisph_pressure_kernel,
-        n,
+        (n, lanes),
         [grid_id, px, wp.array(x_pred, dtype=wp.vec3, device=device), m, act, bx, bpsi, cells, nl, params,
          1.0, solver_state, pressure, solver_error, overflow, pressure_next,
          wp.zeros(n, dtype=float, device=device)],
+        block_dim=lanes,
     )  # fmt: skip
     xp = x_pred.astype(np.float64)
     xb32 = xb.astype(np.float32).astype(np.float64)
@@ -195,10 +203,11 @@ def test_predicted_densities_within_the_skin_use_the_lists(device: str) -> None:
     h = 2e-3
     v = rng.normal(size=(300, 3))
     shift = 0.45 * SKIN_FRACTION * h * v / np.linalg.norm(v, axis=1)[:, None]
-    got, ref, searches = _predicted_density(device, shift)
-    assert searches == 0
-    # float32 sums against float64: 1e-5 relative (as above)
-    np.testing.assert_allclose(got, ref, rtol=1e-5)
+    for lanes in _lane_counts(device, len(shift)):
+        got, ref, searches = _predicted_density(device, shift, lanes)
+        assert searches == 0
+        # float32 sums against float64: 1e-5 relative (as above), in any order the lanes add them
+        np.testing.assert_allclose(got, ref, rtol=1e-5)
 
 
 @pytest.mark.parametrize("device", DEVICES)
@@ -210,9 +219,10 @@ def test_predicted_densities_beyond_the_skin_search_the_grids(device: str) -> No
     shift = rng.normal(scale=0.02 * h, size=(300, 3))
     far = rng.choice(300, 40, replace=False)
     shift[far] = rng.uniform(0.6 * h, 1.2 * h, (40, 1)) * np.array([0.3, -0.2, -0.93])
-    got, ref, searches = _predicted_density(device, shift)
-    np.testing.assert_allclose(got, ref, rtol=1e-5)
-    assert searches > 0
+    for lanes in _lane_counts(device, len(shift)):
+        got, ref, searches = _predicted_density(device, shift, lanes)
+        np.testing.assert_allclose(got, ref, rtol=1e-5)
+        assert searches > 0
 
 
 def _lattice_neighbours(spacing: float, radius: float) -> int:
