@@ -93,6 +93,8 @@ def boundary_psi_kernel(
 def boundary_friction_accel(
     nl: NeighbourLists,
     i: int,
+    lane: int,
+    lanes: int,
     rigid_x: wp.array(dtype=wp.vec3),
     rigid_psi: wp.array(dtype=float),
     xi: wp.vec3,
@@ -101,9 +103,10 @@ def boundary_friction_accel(
     nu: float,
     h: float,
 ) -> wp.vec3:
-    """Akinci 2012 Eq. 11 over the boundary neighbours of liquid particle i in this step's lists."""
+    """Akinci 2012 Eq. 11 over the boundary neighbours of liquid particle i in this step's lists (those of
+    ``lane`` of ``lanes``: k = lane, lane + lanes, ...)."""
     a = wp.vec3(0.0)
-    for k in range(nl.boundary_count[i]):
+    for k in range(lane, nl.boundary_count[i], lanes):
         b = boundary_neighbour(nl, i, k)
         xib = xi - rigid_x[b]
         r = wp.length(xib)

@@ -55,17 +55,20 @@ def liquid_heat_kernel(
     particle_heat_power: wp.array(dtype=float),
 ):
     """Power into liquid particle i from its liquid and rigid neighbours (this step's lists; the rigid
-    surface samples are the boundary neighbours b < rigid_count)."""
-    i = wp.tid()
+    surface samples are the boundary neighbours b < rigid_count). A block of ``item_lanes`` threads per
+    particle: lanes stride the lists, ``tile_sum`` adds them."""
+    i, lane = wp.tid()
     if particle_active[i] == 0:
-        particle_heat_power[i] = 0.0
+        if lane == 0:
+            particle_heat_power[i] = 0.0
         return
+    lanes = wp.block_dim()
     h = params.h
     xi = particle_x[i]
     ti = particle_temperature[i]
     vi = float(particle_mass[i]) / particle_density[i]
     p = wp.float32(0.0)
-    for k in range(nl.liquid_count[i]):
+    for k in range(lane, nl.liquid_count[i], lanes):
         j = liquid_neighbour(nl, i, k)
         if j != i:
             r = wp.length(xi - particle_x[j])
@@ -73,7 +76,7 @@ def liquid_heat_kernel(
             p += pair_heat_power(
                 ti, particle_temperature[j], liquid_conductivity, liquid_conductivity, vi, vj, r, h
             )
-    for k in range(nl.boundary_count[i]):
+    for k in range(lane, nl.boundary_count[i], lanes):
         b = boundary_neighbour(nl, i, k)
         if b < rigid_count:
             r = wp.length(xi - rigid_x[b])
@@ -88,7 +91,9 @@ def liquid_heat_kernel(
                     r,
                     h,
                 )
-    particle_heat_power[i] = p
+    p = wp.tile_sum(wp.tile(p))[0]
+    if lane == 0:
+        particle_heat_power[i] = p
 
 
 @wp.kernel
@@ -190,7 +195,7 @@ def conduct(liq: LiquidSystem, dt: float) -> None:
     L.launch(
         "liquid.heat",
         liquid_heat_kernel,
-        n,
+        (n, liq.lanes),
         [
             liq.neighbours,
             liq.rigid_count,
@@ -207,6 +212,7 @@ def conduct(liq: LiquidSystem, dt: float) -> None:
             liq.liquid_conductivity,
             liq.particle_heat_power,
         ],
+        block_dim=liq.lanes,
     )
     evolving_rigids = liq.rigid_count > 0 and not liq.rigid_fixed_host.all()
     if evolving_rigids:  # power from the old temperatures of both sides before either is updated

@@ -32,14 +32,16 @@ def normals_kernel(
     params: SphParams,
     particle_normal: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
+    i, lane = wp.tid()  # a block of ``item_lanes`` threads per particle: lanes stride the list
     n = wp.vec3(0.0)
     if particle_active[i] != 0:
         # this step's lists carry m_j grad W_ij at x (grad W_ii = 0: i itself adds nothing)
-        for k in range(nl.liquid_count[i]):
+        for k in range(lane, nl.liquid_count[i], wp.block_dim()):
             s = k * nl.capacity + i
             n += nl.liquid_grad[s] / particle_density[nl.liquid_index[s]]
-    particle_normal[i] = params.h * n
+    n = wp.tile_sum(wp.tile(n, preserve_type=True))[0]
+    if lane == 0:
+        particle_normal[i] = params.h * n
 
 
 @wp.kernel
@@ -58,9 +60,10 @@ def surface_tension_kernel(
     beta: float,
     particle_accel: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
+    i, lane = wp.tid()  # a block of ``item_lanes`` threads per particle: lanes stride the lists
     if particle_active[i] == 0:
         return
+    lanes = wp.block_dim()
     h = params.h
     xi = particle_x[i]
     ni = particle_normal[i]
@@ -68,7 +71,7 @@ def surface_tension_kernel(
     m_i = float(particle_mass[i])
     a = wp.vec3(0.0)
     if gamma > 0.0:
-        for k in range(nl.liquid_count[i]):
+        for k in range(lane, nl.liquid_count[i], lanes):
             j = liquid_neighbour(nl, i, k)
             if j != i:
                 xij = xi - particle_x[j]
@@ -81,7 +84,7 @@ def surface_tension_kernel(
                     curv = -gamma * (2.0 * m_j / (m_i + m_j)) * (ni - particle_normal[j])
                     a += k_ij * (coh + curv)
     if beta > 0.0 and params.has_rigid != 0:
-        for k in range(nl.boundary_count[i]):  # rigid surface samples: the first rigid_count of them
+        for k in range(lane, nl.boundary_count[i], lanes):  # rigid surface samples: the first rigid_count
             b = boundary_neighbour(nl, i, k)
             if b >= rigid_count:
                 continue
@@ -89,7 +92,9 @@ def surface_tension_kernel(
             r = wp.length(xib)
             if r < h and r > 1.0e-9 * h:
                 a -= beta * rigid_psi[b] * adhesion_a(r, h) * (xib / r)
-    particle_accel[i] = particle_accel[i] + a
+    a = wp.tile_sum(wp.tile(a, preserve_type=True))[0]
+    if lane == 0:
+        particle_accel[i] = particle_accel[i] + a
 
 
 def cohesion_accel_bound(gamma: float, spacing: float, h: float, mass: float) -> float:
@@ -124,7 +129,7 @@ class SurfaceTensionAkinci2013:
             launcher.launch(
                 "liquid.forces",
                 normals_kernel,
-                n,
+                (n, liq.lanes),
                 [
                     liq.neighbours,
                     liq.particle_density,
@@ -132,11 +137,12 @@ class SurfaceTensionAkinci2013:
                     liq.params,
                     self.particle_normal,
                 ],
+                block_dim=liq.lanes,
             )
         launcher.launch(
             "liquid.forces",
             surface_tension_kernel,
-            n,
+            (n, liq.lanes),
             [
                 liq.neighbours,
                 liq.rigid_count,
@@ -152,4 +158,5 @@ class SurfaceTensionAkinci2013:
                 self.beta,
                 particle_accel,
             ],
+            block_dim=liq.lanes,
         )

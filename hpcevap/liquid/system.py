@@ -369,7 +369,7 @@ class LiquidSystem(System):
         self.launcher.launch(
             "liquid.forces",
             nonpressure_accel_kernel,
-            self.capacity,
+            (self.capacity, self.lanes),
             [
                 self.neighbours,
                 self.particle_x,
@@ -386,6 +386,7 @@ class LiquidSystem(System):
                 self.cfg.boundary_viscosity_m2_s,
                 self.particle_accel,
             ],
+            block_dim=self.lanes,
         )
         self.surface_tension.apply(self.launcher, self, self.particle_accel)
 

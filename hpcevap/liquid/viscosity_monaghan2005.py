@@ -35,16 +35,18 @@ def nonpressure_accel_kernel(
     nu_boundary: float,
     particle_accel: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
+    i, lane = wp.tid()  # a block of ``item_lanes`` threads per particle: lanes stride the lists
     if particle_active[i] == 0:
-        particle_accel[i] = wp.vec3(0.0)
+        if lane == 0:
+            particle_accel[i] = wp.vec3(0.0)
         return
+    lanes = wp.block_dim()
     xi = particle_x[i]
     vi = particle_v[i]
     h = params.h
-    a = gravity
+    a = wp.where(lane == 0, gravity, wp.vec3(0.0))  # one lane: the sum in the order of a single thread
     if nu > 0.0 or nu_artificial > 0.0:
-        for k in range(nl.liquid_count[i]):  # this step's neighbour lists
+        for k in range(lane, nl.liquid_count[i], lanes):  # this step's neighbour lists
             j = liquid_neighbour(nl, i, k)
             if j != i:
                 xij = xi - particle_x[j]
@@ -55,5 +57,8 @@ def nonpressure_accel_kernel(
                 nu_ij = nu + wp.where(vx < 0.0, nu_artificial, 0.0)
                 a += 10.0 * nu_ij * vol * vx / (r * r + 0.01 * h * h) * cubic_grad(xij, r, h)
     if params.has_rigid != 0 and nu_boundary > 0.0:
-        a += boundary_friction_accel(nl, i, rigid_x, rigid_psi, xi, vi, particle_density[i], nu_boundary, h)
-    particle_accel[i] = a
+        rho_i = particle_density[i]
+        a += boundary_friction_accel(nl, i, lane, lanes, rigid_x, rigid_psi, xi, vi, rho_i, nu_boundary, h)
+    a = wp.tile_sum(wp.tile(a, preserve_type=True))[0]
+    if lane == 0:
+        particle_accel[i] = a

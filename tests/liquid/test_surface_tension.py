@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from hpcevap.launch import item_lanes
 from hpcevap.liquid.surface_tension_akinci2013 import normals_kernel, surface_tension_kernel
 from tests.liquid.conftest import FreeParticles, cubic_pairs_np
 
@@ -28,10 +29,13 @@ def _kernel_accel(p: FreeParticles, rho: wp.array, gamma: float) -> np.ndarray:
     """normals (Eq. 3), then the cohesion and curvature accelerations (Eqs. 1, 4, 5) of every particle."""
     dev = p.device
     normal = wp.zeros(p.n, dtype=wp.vec3, device=dev)
-    wp.launch(normals_kernel, dim=p.n, inputs=[p.nl, rho, p.active, p.params, normal], device=dev)
+    lanes = item_lanes(wp.get_device(dev), p.n)  # as the liquid launches them: a warp per particle on a GPU
+    dim = (p.n, lanes)
+    inputs = [p.nl, rho, p.active, p.params, normal]
+    wp.launch(normals_kernel, dim=dim, inputs=inputs, device=dev, block_dim=lanes)
     accel = wp.zeros(p.n, dtype=wp.vec3, device=dev)
     inputs = [p.nl, 0, p.x, p.mass, rho, normal, p.active, p.no_rigid, p.no_psi, p.params, gamma, 0.0, accel]
-    wp.launch(surface_tension_kernel, dim=p.n, inputs=inputs, device=dev)
+    wp.launch(surface_tension_kernel, dim=dim, inputs=inputs, device=dev, block_dim=lanes)
     return accel.numpy().astype(np.float64)
 
 

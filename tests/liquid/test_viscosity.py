@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from hpcevap.launch import item_lanes
 from hpcevap.liquid.initial import lattice_sum
 from hpcevap.liquid.viscosity_monaghan2005 import nonpressure_accel_kernel
 from tests.liquid.conftest import FreeParticles, cubic_pairs_np
@@ -22,7 +23,9 @@ def _kernel_accel(p: FreeParticles, v, rho: wp.array, gravity, nu: float, nu_art
     vel = wp.array(np.asarray(v, np.float32), dtype=wp.vec3, device=dev)
     accel = wp.zeros(p.n, dtype=wp.vec3, device=dev)
     inputs = [p.nl, p.x, vel, p.mass, rho, p.active, p.no_rigid, p.no_psi, p.params, wp.vec3(*gravity)]
-    wp.launch(nonpressure_accel_kernel, dim=p.n, inputs=[*inputs, nu, nu_art, 0.0, accel], device=dev)
+    lanes = item_lanes(wp.get_device(dev), p.n)  # as LiquidSystem launches it: a warp per particle on a GPU
+    inputs += [nu, nu_art, 0.0, accel]
+    wp.launch(nonpressure_accel_kernel, dim=(p.n, lanes), inputs=inputs, device=dev, block_dim=lanes)
     return accel.numpy().astype(np.float64)
 
 
