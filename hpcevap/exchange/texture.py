@@ -36,6 +36,12 @@ from hpcevap.exchange.evaporation import damping_of, phase_change_latent_heat
 from hpcevap.exchange.neighbors import PAIRS, unflat_cell
 from hpcevap.thermo import EvaporationLaw, wp_saturation_vapor_pressure, wp_smith_rate
 
+PairValues = wp.types.vector(length=PAIRS, dtype=wp.float64)
+"""A texel's per-pair values, kept in registers."""
+
+PairCells = wp.types.vector(length=PAIRS, dtype=wp.int32)
+"""A texel's pair cells, kept in registers."""
+
 
 @wp.kernel
 def texel_estimate_balance(
@@ -68,22 +74,25 @@ def texel_estimate_balance(
         rate = wp_smith_rate(wp.float64(texel_area[t]), p_sat, p_c, speed, law.a, law.b)  # Eq. 12
     eva_rate = wp.max(rate, wp.float64(0.0))  # Eq. 16
     cond_rate = -wp.min(rate, wp.float64(0.0))  # Eq. 17 (wp_smith_rate already drops b when condensing)
-    # Phase 1, lines 1-6.
+    # Phase 1, lines 1-6. The pairs' estimates stay in registers until phase 2 scales them: written once.
     sum_eva = wp.float64(0.0)
     sum_cond = wp.float64(0.0)
+    cells = PairCells()
+    eva = PairValues()
+    cond = PairValues()
     for n in range(PAIRS):
-        p = t * PAIRS + n
-        c = pair_cell[p]
-        e = wp.float64(0.0)
-        k = wp.float64(0.0)
+        c = pair_cell[t * PAIRS + n]
+        cells[n] = c
         if c >= 0:
-            share = pair_weight[p] * wp.float64(dt) * damping_of(cell_phi, c, air.ny, air.nz, use_damping)
-            e = eva_rate * share
-            k = cond_rate * share
-        pair_eva[p] = e
-        pair_cond[p] = k
-        sum_eva += e
-        sum_cond += k
+            share = (
+                pair_weight[t * PAIRS + n]
+                * wp.float64(dt)
+                * damping_of(cell_phi, c, air.ny, air.nz, use_damping)
+            )
+            eva[n] = eva_rate * share
+            cond[n] = cond_rate * share
+        sum_eva += eva[n]
+        sum_cond += cond[n]
     # Phase 2, lines 8-9 (a ratio over an empty sum is 1: nothing to scale).
     m_t = texel_mass[t]
     w_eva = wp.float64(1.0)
@@ -95,18 +104,20 @@ def texel_estimate_balance(
     # Lines 10-13, and the sums over t of line 16.
     for n in range(PAIRS):
         p = t * PAIRS + n
-        c = pair_cell[p]
+        c = cells[n]
+        e = wp.float64(0.0)
+        k = wp.float64(0.0)
         if c >= 0:
-            e = pair_eva[p] * w_eva
-            k = pair_cond[p] * w_cond
-            pair_eva[p] = e
-            pair_cond[p] = k
+            e = eva[n] * w_eva
+            k = cond[n] * w_cond
             if scatter != 0:
                 ijk = unflat_cell(c, air.ny, air.nz)
                 if e > wp.float64(0.0):
                     wp.atomic_add(cell_eva_in, ijk[0], ijk[1], ijk[2], e)
                 if k > wp.float64(0.0):
                     wp.atomic_add(cell_cond_out, ijk[0], ijk[1], ijk[2], k)
+        pair_eva[p] = e
+        pair_cond[p] = k
 
 
 @wp.kernel
