@@ -25,11 +25,12 @@ scale. Trilinear P with its transpose has transfer orders 2 + 2 > 2, enough for 
 converge at a rate independent of h (Trottenberg, Oosterlee & Schueller 2001, §2.7, §5.3.4).
 
 Smoother. Red-black Gauss-Seidel: ``sweeps`` red-then-black passes before the coarse correction and as
-many black-then-red passes after it (the adjoint order); at the coarsest level, symmetric lexicographic
-Gauss-Seidel in a single one-thread launch. With R = c P^T, symmetric coarse operators and an adjoint pair
-of smoothers the V-cycle is a symmetric positive definite linear operator, which is what CG needs of a
-preconditioner (Tatebe 1993). Every kernel returns at once when the PCG has converged (``state[0]``), so a
-fixed-count loop stays valid.
+many black-then-red passes after it (the adjoint order); at the coarsest level, from z = 0, red, then k
+times black and red: the palindrome R (B R)^k is symmetric Gauss-Seidel in red-black order (a black half
+sweep twice in a row is the same as once, so forward R B and backward B R join to R B R). With R = c P^T,
+symmetric coarse operators and an adjoint pair of smoothers the V-cycle is a symmetric positive definite
+linear operator, which is what CG needs of a preconditioner (Tatebe 1993). Every kernel returns at once
+when the PCG has converged (``state[0]``), so a fixed-count loop stays valid.
 
 Launches (the step is a CUDA graph of small kernels, so their count sets its time at 64^3; a fused kernel
 that redoes its neighbours' work, though, costs more than the launch it saves). Each level's diagonal, 0
@@ -41,7 +42,7 @@ the coarse level's first half sweep from z = 0, which reads only the cell's own 
 coarse correction P e on the red cells only (the black half sweep that follows reads only those and
 overwrites its own without reading them): a sweep adding it on the fly would evaluate P e at each of its 6
 neighbours. The last half sweep on level 0 also sums the PCG's r.z (``smooth_dot``). With one sweep a
-V-cycle costs 7 launches on level 0, 6 on each further level but the coarsest, 1 there (32 at 64^3); the
+V-cycle costs 7 launches on level 0, 6 on each further level but the coarsest, 2 k there (33 at 64^3); the
 PCG iteration 4 besides the V-cycle.
 """
 
@@ -51,7 +52,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, is_air, shifted
-from hpcevap.air.pcg import SevenPointOperator, padded_cell, set_operator, unravel
+from hpcevap.air.pcg import SevenPointOperator, padded_cell, set_operator
 from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 
@@ -412,15 +413,13 @@ def restrict_residual(
     color: int,
     res: wp.array3d(dtype=wp.float64),
     coarse_diag: wp.array3d(dtype=wp.float64),
-    first_color: int,
     coarse_r: wp.array3d(dtype=wp.float64),
     coarse_z: wp.array3d(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
     """coarse_r_I = (1/8) sum_i P[i, I] res_i (R = P^T / 8 with prolongation's weights) over the fine cells
-    of ``color`` (the residual of the others is zero), 0 off the coarse unknowns; then, unless
-    ``first_color`` is -1, the coarse level's first half sweep from z = 0 (``smooth`` with ``first``), which
-    reads only the cell's own r."""
+    of ``color`` (the residual of the others is zero), 0 off the coarse unknowns; then the coarse level's
+    first (red) half sweep from z = 0 (``smooth`` with ``first``), which reads only the cell's own r."""
     if state[0] != 0:
         return
     I, J, K = wp.tid()
@@ -448,46 +447,10 @@ def restrict_residual(
                         s += txy * tz[c] * res[i, j, k]
     rc = wp.float64(0.125) * s
     coarse_r[I, J, K] = rc
-    if first_color >= 0:
-        v = wp.float64(0.0)
-        if (I + J + K) % 2 == first_color and d > wp.float64(0.0):
-            v = rc / d
-        coarse_z[I, J, K] = v
-
-
-@wp.kernel
-def coarsest_solve(
-    sweeps: int,
-    r: wp.array3d(dtype=wp.float64),
-    diag: wp.array3d(dtype=wp.float64),
-    wx: wp.array3d(dtype=wp.float32),
-    wy: wp.array3d(dtype=wp.float32),
-    wz: wp.array3d(dtype=wp.float32),
-    weighted: int,
-    c1: wp.float64,
-    z: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """One thread: from z = 0, ``sweeps`` lexicographic Gauss-Seidel sweeps forward and as many backward
-    (symmetric Gauss-Seidel, an adjoint pair) over the coarsest level."""
-    if state[0] != 0:
-        return
-    nx = z.shape[0]
-    ny = z.shape[1]
-    nz = z.shape[2]
-    for t in range(nx * ny * nz):
-        c = unravel(t, ny, nz)
-        z[c[0], c[1], c[2]] = wp.float64(0.0)
-    for s in range(2 * sweeps):
-        for n in range(nx * ny * nz):
-            t = n
-            if s >= sweeps:
-                t = nx * ny * nz - 1 - n
-            c = unravel(t, ny, nz)
-            d = diag[c[0], c[1], c[2]]
-            if d > wp.float64(0.0):
-                sum_nb = neighbour_sum(z, wx, wy, wz, weighted, c[0], c[1], c[2])
-                z[c[0], c[1], c[2]] = (r[c[0], c[1], c[2]] + c1 * sum_nb) / d
+    v = wp.float64(0.0)
+    if (I + J + K) % 2 == 0 and d > wp.float64(0.0):
+        v = rc / d
+    coarse_z[I, J, K] = v
 
 
 def open_face_weight(level: int) -> float:
@@ -568,11 +531,12 @@ class Multigrid:
         self.res = [wp.zeros(s, dtype=wp.float64, device=dev) for s in shapes[:-1]]  # r - A z, restricted
         self.ops = [SevenPointOperator() for _ in shapes]  # built once, coefficients set per solve
         self.c1 = [0.0 for _ in shapes]
-        # The coarsest level is smoothed, not solved: symmetric Gauss-Seidel with one sweep each way fewer
-        # than it has cells along its longest axis, at least one, in one one-thread launch, whose dependent
-        # updates are its cost (~1 us each on a GPU). An exact solve would fail on the singular all-Neumann
-        # operator of a closed box. At 2^3 one sweep each way needs as many PCG iterations as 2 to 128
-        # (drop, sca_logo_tex at 64^3); at 8 x 2 x 2 (humid_channel) 4 instead of 8 cost one more.
+        # The coarsest level is smoothed, not solved (an exact solve would fail on the singular all-Neumann
+        # operator of a closed box): k symmetric red-black sweeps, k one fewer than its cells along its
+        # longest axis, at least one: 2 launches at 2^3. PCG iterations from p = 0 (CPU) as with the
+        # one-thread lexicographic symmetric Gauss-Seidel it replaced (32 dependent updates at 2^3, 32 us
+        # on an H100): drop_notex 10, sca_logo_tex 16, glass 14 at 64^3, humid_box 8 at 12^3 and 24^3,
+        # humid_channel 10 / 10 / 10 at 32 / 64 / 128 cells long (8 x 2 x 2 coarsest; was 9 / 10 / 10).
         self.coarse_sweeps = max(1, max(shapes[-1]) - 1)
         self.cells0 = int(np.prod(shapes[0]))
 
@@ -645,10 +609,13 @@ class Multigrid:
                 sweep(lv, 1, 0)
             inputs = [0, self.r[lv], zr[lv], *operator(lv), self.res[lv], state]
             L.launch(ph, residual, self.pairs[lv], inputs)
-            first = 0 if lv + 1 < last else -1  # the coarsest solve starts from z = 0 itself
-            inputs = [0, self.res[lv], d[lv + 1], first, self.r[lv + 1], zr[lv + 1], state]
+            inputs = [0, self.res[lv], d[lv + 1], self.r[lv + 1], zr[lv + 1], state]
             L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
-        L.launch(ph, coarsest_solve, 1, [self.coarse_sweeps, self.r[last], *operator(last), zr[last], state])
+        if last == 0:  # a single level: the coarsest smoothing is the whole V-cycle, from z = 0
+            sweep(0, 0, 1)
+        for _ in range(self.coarse_sweeps):  # red (the restriction's), then (black, red) k times
+            sweep(last, 1, 0)
+            sweep(last, 0, 0)
         for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
             L.launch(ph, prolong, self.pairs[lv], [0, zr[lv + 1], d[lv], zr[lv], state])
             for s in range(self.sweeps):
@@ -656,7 +623,7 @@ class Multigrid:
                 if lv > 0 or s < self.sweeps - 1:
                     sweep(lv, 0, 0)
         threads = padded(self.cells0)
-        color = 0 if last > 0 else -1  # a single level: the coarsest solve was the whole V-cycle
+        color = 0 if last > 0 else -1  # a single level: z is final
         L.launch(
             ph,
             smooth_dot,

@@ -46,16 +46,15 @@ def _prolong(coarse: np.ndarray, fine_diag: wp.array) -> np.ndarray:
 
 
 def _restrict(f: np.ndarray, coarse_diag: wp.array) -> np.ndarray:
-    """R f through restrict_residual (no coarse half sweep), both colors summed."""
+    """R f through restrict_residual (its coarse half sweep goes to a scratch z), both colors summed."""
     state = wp.zeros(2, dtype=wp.int32, device=DEV)
     out = np.zeros(coarse_diag.shape)
     zc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
     for color in (0, 1):
         rc = wp.zeros(coarse_diag.shape, dtype=wp.float64, device=DEV)
-        inputs = [color, wp.array(f, dtype=wp.float64, device=DEV), coarse_diag, -1, rc, zc, state]
+        inputs = [color, wp.array(f, dtype=wp.float64, device=DEV), coarse_diag, rc, zc, state]
         wp.launch(mg.restrict_residual, coarse_diag.shape, inputs, device=DEV)
         out += rc.numpy()
-    assert not zc.numpy().any()  # first_color -1: the coarse z is not touched
     return out
 
 
@@ -123,7 +122,7 @@ def test_residual_restriction_and_correction_equal_the_separate_passes() -> None
     cshape = grid.shapes[1]
     rc = wp.zeros(cshape, dtype=wp.float64, device=DEV)
     zc = wp.full(cshape, 7.0, dtype=wp.float64, device=DEV)
-    wp.launch(mg.restrict_residual, cshape, [0, res, grid.diag[1], 0, rc, zc, state], device=DEV)
+    wp.launch(mg.restrict_residual, cshape, [0, res, grid.diag[1], rc, zc, state], device=DEV)
     # Only the red cells are gathered (the black ones hold 7 here).
     assert np.array_equal(rc.numpy(), _restrict(np.where(red_cells, res.numpy(), 0.0), grid.diag[1]))
     ref_zc = wp.full(cshape, 7.0, dtype=wp.float64, device=DEV)
