@@ -6,12 +6,13 @@ of cubic bins of edge h (the largest query radius) over the texels' bounding box
 texels in ascending order (compressed sparse rows). A query of radius r <= h visits the bins that overlap
 the box [x - r, x + r], at most 3 x 3 x 3 of them.
 
-A block of ``TEXEL_LANES`` threads per particle on a GPU (one on the CPU, Warp's CPU blocks are one lane
-wide): lane l takes the texels l, l + B, ... of each bin, and ``tile_sum`` adds the lanes. With a thread per
-particle each walked the ~800 texels a drop particle has in reach one dependent load after another, and
-1,213 such threads could not hide the latency: the path force took 1.3 ms (drop) and 3.5 ms (glass) a step
-on an H100, the wetting contact 0.45 and 0.84 ms. A hash grid rebuilt each step would also be one more
-grid for ``hashgrid`` to restore between replays; these bins never change.
+A block of ``texel_lanes`` threads per particle (a warp, ``launch.WARP_LANES``, on a GPU; one on the CPU,
+Warp's CPU blocks are one lane wide): lane l takes the texels l, l + B, ... of each bin, and ``tile_sum``
+adds the lanes. With a thread per particle each walked the ~800 texels a drop particle has in reach one
+dependent load after another, and 1,213 such threads could not hide the latency: the path force took 1.3
+ms (drop) and 3.5 ms (glass) a step on an H100, the wetting contact 0.45 and 0.84 ms. A hash grid rebuilt
+each step would also be one more grid for ``hashgrid`` to restore between replays; these bins never
+change.
 """
 
 from __future__ import annotations
@@ -19,8 +20,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-TEXEL_LANES = 32
-"""Threads per particle on a GPU: a warp; a drop particle has ~800 texels in reach, ~25 a lane."""
+from hpcevap.launch import WARP_LANES
 
 MAX_BINS = 1 << 24
 """Bins at most (64 MiB of starts): the edge grows past the query radius before the grid gets larger."""
@@ -63,7 +63,10 @@ def build_texel_bins(texel_x: np.ndarray, radius: float, device: wp.context.Devi
 
 
 def texel_lanes(device: wp.context.Device) -> int:
-    return 1 if device.is_cpu else TEXEL_LANES
+    """Threads per particle of the texel queries: a warp on a GPU whatever the particle count (a drop
+    particle has ~800 texels in reach, ~25 a lane; ``launch.item_lanes`` would give the glass's 260,000
+    particles one thread each), one on the CPU."""
+    return 1 if device.is_cpu else WARP_LANES
 
 
 @wp.func
