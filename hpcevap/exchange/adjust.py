@@ -77,6 +77,61 @@ def receiver_max_weight(spacing: float, support_radius: float, pressure_toleranc
 
 
 @wp.kernel
+def reset_mass_extremes(extremes: wp.array(dtype=wp.float64)):
+    """extremes = (-inf, -inf): the start of ``mass_extremes``' maxima (one thread)."""
+    extremes[0] = wp.float64(-wp.inf)
+    extremes[1] = wp.float64(-wp.inf)
+
+
+@wp.kernel
+def mass_extremes(
+    particle_mass: wp.array(dtype=wp.float64),
+    particle_active: wp.array(dtype=wp.int32),
+    extremes: wp.array(dtype=wp.float64),
+):
+    """extremes[0] = max(extremes[0], -m), extremes[1] = max(extremes[1], m) over the active particles of
+    m > 0 (those ``propose_partners`` pairs): the lightest mass is -extremes[0]. Launched over whole blocks
+    (``launch.padded``), one atomic pair per block."""
+    t = wp.tid()
+    neg = wp.float64(-wp.inf)
+    pos = wp.float64(-wp.inf)
+    if t < particle_mass.shape[0]:
+        m = particle_mass[t]
+        if particle_active[t] != 0 and m > wp.float64(0.0):
+            neg = -m
+            pos = m
+    block_neg = wp.tile_max(wp.tile(neg))
+    block_pos = wp.tile_max(wp.tile(pos))
+    if t % wp.block_dim() == 0:
+        wp.atomic_max(extremes, 0, block_neg[0])
+        wp.atomic_max(extremes, 1, block_pos[0])
+
+
+@wp.func
+def may_pair(
+    m_i: wp.float64,
+    extremes: wp.array(dtype=wp.float64),
+    inv_base_mass: wp.float64,
+    do_merge: int,
+    do_swap: int,
+    min_difference: wp.float64,
+) -> bool:
+    """Whether a pair with i can act in ``apply_pairs`` at all, from the step's lightest and heaviest mass
+    alone: a merge needs some w_j with w_i + w_j <= 1, a redistribution some m_j with
+    |m_i - m_j| / base_mass > min_difference. Both tests are monotone in m_j (rounded float64 operations
+    are), so the extremes decide them exactly for every neighbour; a particle that cannot pair skips its
+    neighbour query. Its proposals are then -1 where they would have named a partner, which changes no
+    outcome: a pair with i would not act, and its partner, whose own proposal names i, acts with no one
+    either way."""
+    m_lo = -extremes[0]
+    m_hi = extremes[1]
+    merge = do_merge != 0 and m_i * inv_base_mass + m_lo * inv_base_mass <= wp.float64(1.0)
+    spread = wp.max(wp.abs(m_i - m_lo), wp.abs(m_i - m_hi)) * inv_base_mass
+    swap = do_swap != 0 and spread > min_difference
+    return merge or swap
+
+
+@wp.kernel
 def propose_partners(
     grid: wp.uint64,
     particle_x: wp.array(dtype=wp.vec3),
@@ -85,15 +140,22 @@ def propose_partners(
     radius: float,
     inv_base_mass: wp.float64,
     do_merge: int,
+    do_swap: int,
+    min_difference: wp.float64,
+    extremes: wp.array(dtype=wp.float64),
     merge_partner: wp.array(dtype=wp.int32),
     swap_partner: wp.array(dtype=wp.int32),
 ):
+    """Each particle's merge and redistribution proposals (module docstring); ``extremes`` from
+    ``mass_extremes`` of this step's masses."""
     i = wp.tid()
     merge_partner[i] = -1
     swap_partner[i] = -1
     # A zero-mass particle (emptied by evaporation this step, deactivated only at the next apply) would give
     # 0 / 0 mass fractions in Eq. 18: it neither proposes nor is proposed.
     if particle_active[i] == 0 or particle_mass[i] <= wp.float64(0.0):
+        return
+    if not may_pair(particle_mass[i], extremes, inv_base_mass, do_merge, do_swap, min_difference):
         return
     x = particle_x[i]
     w_i = particle_mass[i] * inv_base_mass

@@ -11,6 +11,7 @@ import warp as wp
 from hpcevap import hashgrid
 from hpcevap.exchange import adjust, condensation
 from hpcevap.exchange.path_force import path_force
+from hpcevap.launch import padded
 
 
 def particle_condensation(x: Any) -> None:
@@ -84,6 +85,10 @@ def particle_adjustment(x: Any) -> None:
         hashgrid.build(x.grid, q.particle_x, float(q.support_radius))
     inv = wp.float64(1.0 / q.base_mass)
     radius = c.adjust_radius_factor * float(q.support_radius)
+    L.launch(ph, adjust.reset_mass_extremes, 1, [x.mass_extremes])
+    L.launch(
+        ph, adjust.mass_extremes, padded(q.capacity), [q.particle_mass, q.particle_active, x.mass_extremes]
+    )
     L.launch(
         ph,
         adjust.propose_partners,
@@ -96,6 +101,9 @@ def particle_adjustment(x: Any) -> None:
             radius,
             inv,
             int(c.merge),
+            int(c.redistribute),
+            wp.float64(c.redistribute_min_difference),
+            x.mass_extremes,
             x.merge_partner,
             x.swap_partner,
         ],

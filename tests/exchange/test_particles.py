@@ -14,10 +14,12 @@ from hpcevap.exchange.adjust import (
     apply_pairs,
     choose_receivers,
     donate_light_particles,
+    mass_extremes,
     propose_partners,
     receiver_max_weight,
     removal_heat_demand,
     remove_light_particles,
+    reset_mass_extremes,
 )
 from hpcevap.exchange.condensation import (
     compact_free_slots,
@@ -26,7 +28,7 @@ from hpcevap.exchange.condensation import (
     mark_ready_seeds,
 )
 from hpcevap.exchange.scan import InclusiveScan
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 from .synthetic import DEVICE, f32, f64, i32, make_grid, pairs_for, vec3
 
@@ -139,9 +141,11 @@ def adjust(
     heat_c=0.0,
     max_cell_heat=1e30,
     max_weight=None,
+    gate=True,
 ):
     """The launches of steps.particle_adjustment on synthetic arrays; with a grid, also the removal into the
-    air (returning the cells' heat and demand before they are applied)."""
+    air (returning the cells' heat and demand before they are applied). ``gate=False``: every particle
+    queries its neighbours (extremes that open ``may_pair`` for all), the reference of the gate's test."""
     n = len(x)
     hg = wp.HashGrid(16, 16, 16, device=DEVICE)
     xs = vec3(x)
@@ -152,11 +156,23 @@ def adjust(
     merged = wp.zeros(1, dtype=wp.int32, device=DEVICE)
     inv = wp.float64(1 / base_mass)
     light = wp.float64(removal * base_mass)
-    wp.launch(propose_partners, dim=n, inputs=[hg.id, xs, pm, act, radius, inv, 1, mp, sp], device=DEVICE)
+    extremes = wp.zeros(2, dtype=wp.float64, device=DEVICE)
+    if gate:
+        wp.launch(reset_mass_extremes, dim=1, inputs=[extremes], device=DEVICE)
+        wp.launch(mass_extremes, dim=padded(n), inputs=[pm, act, extremes], device=DEVICE, block_dim=BLOCK)
+    else:
+        extremes.assign(np.array([-0.0, np.inf]))
+    md = wp.float64(min_diff)
+    wp.launch(
+        propose_partners,
+        dim=n,
+        inputs=[hg.id, xs, pm, act, radius, inv, 1, int(swap or not gate), md, extremes, mp, sp],
+        device=DEVICE,
+    )
     wp.launch(
         apply_pairs,
         dim=n,
-        inputs=[mp, sp, inv, wp.float64(min_diff), int(swap), xs, pv, pm, pt, act, area, merged],
+        inputs=[mp, sp, inv, md, int(swap), xs, pv, pm, pt, act, area, merged],
         device=DEVICE,
     )
     pair_merges = int(merged.numpy()[0])
@@ -187,6 +203,7 @@ def adjust(
         forced=int(merged.numpy()[0]) - pair_merges,
         donation=donation.numpy(),
         donated=donated.numpy(),
+        proposals=np.concatenate([mp.numpy(), sp.numpy()]),
     )
     if grid is not None:
         pc, pw = pairs_for(grid, x)
@@ -240,6 +257,41 @@ def test_merge_pairs_are_mutual_and_conserve_mass_momentum_heat():
     com0 = (mass[:, None] * x).sum(0) / mass.sum()
     com1 = (out["m"][:, None] * out["x"]).sum(0) / out["m"].sum()
     assert out["merged"] > 0 and np.linalg.norm(com1 - com0) < 1e-5
+
+
+@pytest.mark.parametrize("swap", [True, False])
+@pytest.mark.parametrize(
+    "low, high, light", [(0.05, 0.6, True), (0.4, 0.7, False), (0.6, 0.84, False), (0.9, 1.0, False)]
+)
+def test_pairing_gate_changes_no_outcome(low, high, light, swap):
+    """Particles that ``may_pair`` rules out skip their neighbour query: the outcome is the same, to the bit,
+    as when every particle proposes. Weights across merging (w < 0.5, with light particles and a zero-mass
+    one), redistribution near its threshold (spreads of 0.3 and 0.24 against 0.25: some, none) and
+    neither; where no pair can act every particle skips."""
+    rng = np.random.default_rng(int(100 * low + 10 * high) + swap)
+    n = 300
+    x = rng.uniform(0.0, 6.0, (n, 3))
+    mass = rng.uniform(low, high, n)
+    if light:
+        mass[:3] = [0.01, 0.015, 0.0]
+    v = rng.normal(size=(n, 3))
+    t = rng.uniform(280.0, 320.0, n)
+    kw = dict(removal=0.02, swap=swap)
+    gated, reference = adjust(x, mass, v, t, **kw), adjust(x, mass, v, t, gate=False, **kw)
+    proposals = gated.pop("proposals"), reference.pop("proposals")
+    for key, value in reference.items():
+        np.testing.assert_array_equal(gated[key], value, err_msg=key)
+    if low < 0.5:
+        assert reference["merged"] > 0
+    if (low, high) == (0.4, 0.7) and swap:
+        assert not np.array_equal(reference["m"], mass)  # some redistribution acted
+    skipped = np.count_nonzero((proposals[0] < 0) & (proposals[1] >= 0))
+    if light:  # a light particle in the extremes opens the gate for all
+        assert skipped == 0
+    elif low > 0.5 and not (swap and high - low > 0.25):  # no pair can act: every proposal skipped
+        assert np.all(proposals[0] == -1) and skipped > n // 2
+    else:  # (0.4, 0.7): w in (0.6, 0.65] can neither merge nor move 0.25 (w > 0.6 with swapping off)
+        assert 0 < skipped < np.count_nonzero(proposals[1] >= 0)
 
 
 def test_redistribution_equalises_a_mutual_pair_and_keeps_positions():
