@@ -3,6 +3,8 @@
 Weights are w_i = m_i / base_mass. Pairing is race-free and deterministic: every active particle proposes
 one neighbour within the radius (``propose_partners``), and a pair acts only if the proposal is mutual; the
 lower index of the pair does all the writing (``apply_pairs``), so each particle is touched by one thread.
+A particle that no pair could act with, judged from the step's lightest and heaviest mass (``may_pair``),
+proposes no one without searching: most steps of a scene whose weights stay close.
 
 - Merge: i proposes its lightest neighbour j with w_i + w_j <= 1 (ties: lower index). The merged particle
   keeps i's slot with m = m_i + m_j and the mass-weighted averages of x (Eq. 18), v (momentum conserved) and
