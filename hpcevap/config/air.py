@@ -114,8 +114,10 @@ class AirConfig(Section):
     pcg_max_iterations: PositiveInt = 300
     pcg_preconditioner: Literal["jacobi", "multigrid"] = "multigrid"
     """Pressure solve: diagonal (Jacobi) or a geometric multigrid V-cycle (MGPCG, McAdams et al. 2010)."""
-    multigrid_sweeps: PositiveInt = 1
-    """Red-black Gauss-Seidel sweeps before and after the coarse correction on each level."""
+    multigrid_sweeps: PositiveInt = 2
+    """Red-black Gauss-Seidel sweeps before and after the coarse correction on each level. Two: the PCG then
+    needs 7 iterations where one sweep needed 12 (SCA Logo Tex at 64^3, the mirror's thin gap), 6 for 9
+    (Drop), for fewer level-0 passes and launches in all (docs/performance.md)."""
     diffusion_tolerance: PositiveFloat = 1.0e-10
     """Implicit diffusion solves: relative residual (well below the O(h^2) discretisation error)."""
     diffusion_max_iterations: PositiveInt = 100
