@@ -44,6 +44,12 @@ overwrites its own without reading them): a sweep adding it on the fly would eva
 neighbours. The last half sweep on level 0 also sums the PCG's r.z (``smooth_dot``). With one sweep a
 V-cycle costs 7 launches on level 0, 6 on each further level but the coarsest, 2 k there (33 at 64^3); the
 PCG iteration 4 besides the V-cycle.
+
+Fused coarse levels. The levels below level 0 of at most ``FUSED_CELLS`` cells (8^3 and coarser at 64^3)
+run in one launch of one block (``fused_cycle``): the same passes in the same order, the block's threads
+striding each level's cells and synchronising between passes. Those levels are a few hundred cells, so
+each of their launches costs its latency, not its bytes; at 64^3 with two sweeps the V-cycle goes from 53
+launches to 31. The V-cycle is the same to the bit (a half sweep's cells depend only on the other color).
 """
 
 from __future__ import annotations
@@ -259,6 +265,42 @@ def coarsen_weights(
         wz[I, J, K] = coarse_face(fz, 2, I, J, K)
 
 
+@wp.func
+def smooth_pair(
+    color: int,
+    first: int,
+    r: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
+    c1: wp.float64,
+    z: wp.array3d(dtype=wp.float64),
+    i: int,
+    j: int,
+    m: int,
+):
+    """``smooth`` of the pair of cells (i, j, 2 m), (i, j, 2 m + 1)."""
+    nz = z.shape[2]
+    k = 2 * m + (i + j + color) % 2  # (i + j + k) % 2 == color
+    other = 4 * m + 1 - k  # the cell of the other color in the pair
+    if first != 0:
+        if other < nz:
+            z[i, j, other] = wp.float64(0.0)
+        if k < nz:
+            v = wp.float64(0.0)
+            d = diag[i, j, k]
+            if d > wp.float64(0.0):
+                v = r[i, j, k] / d
+            z[i, j, k] = v
+        return
+    if k < nz:
+        d = diag[i, j, k]
+        if d > wp.float64(0.0):
+            z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
+
+
 @wp.kernel
 def smooth(
     color: int,
@@ -281,23 +323,24 @@ def smooth(
     if state[0] != 0:
         return
     i, j, m = wp.tid()
-    nz = z.shape[2]
-    k = 2 * m + (i + j + color) % 2  # (i + j + k) % 2 == color
-    other = 4 * m + 1 - k  # the cell of the other color in the pair
-    if first != 0:
-        if other < nz:
-            z[i, j, other] = wp.float64(0.0)
-        if k < nz:
-            v = wp.float64(0.0)
-            d = diag[i, j, k]
-            if d > wp.float64(0.0):
-                v = r[i, j, k] / d
-            z[i, j, k] = v
-        return
-    if k < nz:
-        d = diag[i, j, k]
-        if d > wp.float64(0.0):
-            z[i, j, k] = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
+    smooth_pair(color, first, r, diag, wx, wy, wz, weighted, c1, z, i, j, m)
+
+
+@wp.func
+def prolong_pair(
+    color: int,
+    coarse: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    z: wp.array3d(dtype=wp.float64),
+    i: int,
+    j: int,
+    m: int,
+):
+    """``prolong`` of the pair of cells (i, j, 2 m), (i, j, 2 m + 1)."""
+    k = 2 * m + (i + j + color) % 2
+    if k < z.shape[2]:
+        if diag[i, j, k] > wp.float64(0.0):
+            z[i, j, k] = z[i, j, k] + prolonged(coarse, i, j, k)
 
 
 @wp.kernel
@@ -314,10 +357,7 @@ def prolong(
     if state[0] != 0:
         return
     i, j, m = wp.tid()  # a thread per pair of cells along z, as ``smooth``
-    k = 2 * m + (i + j + color) % 2
-    if k < z.shape[2]:
-        if diag[i, j, k] > wp.float64(0.0):
-            z[i, j, k] = z[i, j, k] + prolonged(coarse, i, j, k)
+    prolong_pair(color, coarse, diag, z, i, j, m)
 
 
 @wp.kernel
@@ -383,6 +423,28 @@ def level_residual(
     return r[i, j, k] - d * z[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)
 
 
+@wp.func
+def residual_pair(
+    color: int,
+    r: wp.array3d(dtype=wp.float64),
+    z: wp.array3d(dtype=wp.float64),
+    diag: wp.array3d(dtype=wp.float64),
+    wx: wp.array3d(dtype=wp.float32),
+    wy: wp.array3d(dtype=wp.float32),
+    wz: wp.array3d(dtype=wp.float32),
+    weighted: int,
+    c1: wp.float64,
+    res: wp.array3d(dtype=wp.float64),
+    i: int,
+    j: int,
+    m: int,
+):
+    """``residual`` of the pair of cells (i, j, 2 m), (i, j, 2 m + 1)."""
+    k = 2 * m + (i + j + color) % 2
+    if k < z.shape[2]:
+        res[i, j, k] = level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
+
+
 @wp.kernel
 def residual(
     color: int,
@@ -403,26 +465,21 @@ def residual(
     if state[0] != 0:
         return
     i, j, m = wp.tid()  # a thread per pair of cells along z, as ``smooth``
-    k = 2 * m + (i + j + color) % 2
-    if k < z.shape[2]:
-        res[i, j, k] = level_residual(r, z, diag, wx, wy, wz, weighted, c1, i, j, k)
+    residual_pair(color, r, z, diag, wx, wy, wz, weighted, c1, res, i, j, m)
 
 
-@wp.kernel
-def restrict_residual(
+@wp.func
+def restrict_cell(
     color: int,
     res: wp.array3d(dtype=wp.float64),
     coarse_diag: wp.array3d(dtype=wp.float64),
     coarse_r: wp.array3d(dtype=wp.float64),
     coarse_z: wp.array3d(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
+    I: int,
+    J: int,
+    K: int,
 ):
-    """coarse_r_I = (1/8) sum_i P[i, I] res_i (R = P^T / 8 with prolongation's weights) over the fine cells
-    of ``color`` (the residual of the others is zero), 0 off the coarse unknowns; then the coarse level's
-    first (red) half sweep from z = 0 (``smooth`` with ``first``), which reads only the cell's own r."""
-    if state[0] != 0:
-        return
-    I, J, K = wp.tid()
+    """``restrict_residual`` of coarse cell (I, J, K)."""
     s = wp.float64(0.0)
     d = coarse_diag[I, J, K]
     if d > wp.float64(0.0):
@@ -451,6 +508,148 @@ def restrict_residual(
     if (I + J + K) % 2 == 0 and d > wp.float64(0.0):
         v = rc / d
     coarse_z[I, J, K] = v
+
+
+@wp.kernel
+def restrict_residual(
+    color: int,
+    res: wp.array3d(dtype=wp.float64),
+    coarse_diag: wp.array3d(dtype=wp.float64),
+    coarse_r: wp.array3d(dtype=wp.float64),
+    coarse_z: wp.array3d(dtype=wp.float64),
+    state: wp.array(dtype=wp.int32),
+):
+    """coarse_r_I = (1/8) sum_i P[i, I] res_i (R = P^T / 8 with prolongation's weights) over the fine cells
+    of ``color`` (the residual of the others is zero), 0 off the coarse unknowns; then the coarse level's
+    first (red) half sweep from z = 0 (``smooth`` with ``first``), which reads only the cell's own r."""
+    if state[0] != 0:
+        return
+    I, J, K = wp.tid()
+    restrict_cell(color, res, coarse_diag, coarse_r, coarse_z, I, J, K)
+
+
+FUSED_CELLS = 512
+"""The levels (below level 0) of at most this many cells run in one ``fused_cycle`` launch of one block: at
+8^3 and below a level's kernels are a few threads' work each, and their launches, not their bytes, set
+their time on a GPU (a V-cycle at 64^3 with two sweeps: 23 of its 53 launches are at 8^3, 4^3 and 2^3)."""
+FUSED_THREADS = 256
+"""Threads of the ``fused_cycle`` block on a GPU: a pair of cells each at 8^3."""
+
+
+@wp.struct
+class FusedLevels:
+    """The arrays of the levels one ``fused_cycle`` launch runs, as pointers (the kernel makes them arrays of
+    each level's shape): r, z, diag, the restricted residual (0 at the coarsest) and the face weights."""
+
+    r: wp.array(dtype=wp.uint64)
+    z: wp.array(dtype=wp.uint64)
+    diag: wp.array(dtype=wp.uint64)
+    res: wp.array(dtype=wp.uint64)
+    wx: wp.array(dtype=wp.uint64)
+    wy: wp.array(dtype=wp.uint64)
+    wz: wp.array(dtype=wp.uint64)
+    shape: wp.array(dtype=wp.vec3i)
+    count: int
+
+
+@wp.func
+def block_sync():
+    """Every thread of the block waits here and then sees the others' writes: a block reduction synchronises
+    the block (CUDA's __syncthreads, ``WP_TILE_SYNC`` in Warp's native/tile_reduce.h). On the CPU a block
+    is one thread."""
+    wp.tile_sum(wp.tile(0))
+
+
+@wp.func
+def fused_smooth(L: FusedLevels, lv: int, color: int, c1: wp.float64, lane: int, lanes: int):
+    """``smooth`` (not ``first``) on fused level lv, the block's threads striding its pairs of cells."""
+    n = L.shape[lv]
+    r = wp.array(ptr=L.r[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    wx = wp.array(ptr=L.wx[lv], shape=(n[0] + 1, n[1], n[2]), dtype=wp.float32)
+    wy = wp.array(ptr=L.wy[lv], shape=(n[0], n[1] + 1, n[2]), dtype=wp.float32)
+    wz = wp.array(ptr=L.wz[lv], shape=(n[0], n[1], n[2] + 1), dtype=wp.float32)
+    pz = (n[2] + 1) // 2
+    for t in range(lane, n[0] * n[1] * pz, lanes):
+        smooth_pair(color, 0, r, diag, wx, wy, wz, 1, c1, z, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+    block_sync()
+
+
+@wp.func
+def fused_restrict(L: FusedLevels, lv: int, c1: wp.float64, lane: int, lanes: int):
+    """``residual`` on fused level lv, then ``restrict_residual`` into lv + 1."""
+    n = L.shape[lv]
+    r = wp.array(ptr=L.r[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    res = wp.array(ptr=L.res[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    wx = wp.array(ptr=L.wx[lv], shape=(n[0] + 1, n[1], n[2]), dtype=wp.float32)
+    wy = wp.array(ptr=L.wy[lv], shape=(n[0], n[1] + 1, n[2]), dtype=wp.float32)
+    wz = wp.array(ptr=L.wz[lv], shape=(n[0], n[1], n[2] + 1), dtype=wp.float32)
+    pz = (n[2] + 1) // 2
+    for t in range(lane, n[0] * n[1] * pz, lanes):
+        residual_pair(0, r, z, diag, wx, wy, wz, 1, c1, res, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+    block_sync()
+    m = L.shape[lv + 1]
+    cr = wp.array(ptr=L.r[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
+    cz = wp.array(ptr=L.z[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
+    cd = wp.array(ptr=L.diag[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
+    for t in range(lane, m[0] * m[1] * m[2], lanes):
+        restrict_cell(0, res, cd, cr, cz, t // (m[1] * m[2]), (t // m[2]) % m[1], t % m[2])
+    block_sync()
+
+
+@wp.func
+def fused_prolong(L: FusedLevels, lv: int, lane: int, lanes: int):
+    """``prolong`` from fused level lv + 1 into lv."""
+    n = L.shape[lv]
+    m = L.shape[lv + 1]
+    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
+    coarse = wp.array(ptr=L.z[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
+    pz = (n[2] + 1) // 2
+    for t in range(lane, n[0] * n[1] * pz, lanes):
+        prolong_pair(0, coarse, diag, z, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+    block_sync()
+
+
+@wp.kernel
+def fused_cycle(
+    L: FusedLevels,
+    sweeps: int,
+    coarse_sweeps: int,
+    c1: wp.float64,
+    lanes: int,
+    state: wp.array(dtype=wp.int32),
+):
+    """The V-cycle below the last unfused level in one block of ``lanes`` threads (1 on the CPU): the same
+    passes as ``Multigrid.apply`` launches one by one, in the same order, a block synchronisation between
+    them. Fused level 0 enters with its r and its first red half sweep from the restriction; c1 is its
+    operator's (each coarser level's is c1 / 4, exact in binary). Each pass computes what its kernel does,
+    so the result is the same to the bit."""
+    if state[0] != 0:
+        return  # the same for every thread of the block
+    lane = wp.tid()
+    last = L.count - 1
+    c = c1
+    for lv in range(last):  # down: as apply, the first red half sweep was the restriction's
+        for s in range(sweeps):
+            if s > 0:
+                fused_smooth(L, lv, 0, c, lane, lanes)
+            fused_smooth(L, lv, 1, c, lane, lanes)
+        fused_restrict(L, lv, c, lane, lanes)
+        c = c * wp.float64(0.25)
+    for _k in range(coarse_sweeps):
+        fused_smooth(L, last, 1, c, lane, lanes)
+        fused_smooth(L, last, 0, c, lane, lanes)
+    for up in range(last):  # up: correct and post-smooth black then red
+        lv = last - 1 - up
+        c = c * wp.float64(4.0)
+        fused_prolong(L, lv, lane, lanes)
+        for _s in range(sweeps):
+            fused_smooth(L, lv, 1, c, lane, lanes)
+            fused_smooth(L, lv, 0, c, lane, lanes)
 
 
 def open_face_weight(level: int) -> float:
@@ -496,6 +695,7 @@ class Multigrid:
         sweeps: int = 1,
         max_levels: int = 16,
         flags_static: bool = False,
+        fuse: bool = True,
     ) -> None:
         self.launcher = launcher
         self.flags_static = flags_static
@@ -539,6 +739,28 @@ class Multigrid:
         # humid_channel 10 / 10 / 10 at 32 / 64 / 128 cells long (8 x 2 x 2 coarsest; was 9 / 10 / 10).
         self.coarse_sweeps = max(1, max(shapes[-1]) - 1)
         self.cells0 = int(np.prod(shapes[0]))
+        small = [lv for lv in range(1, len(shapes)) if np.prod(shapes[lv]) <= FUSED_CELLS]
+        self.fused_from = small[0] if small and fuse else None
+        """The first level that ``fused_cycle`` runs (with all coarser ones), None: every level launches."""
+        self.fused_threads = FUSED_THREADS if wp.get_device(dev).is_cuda else 1
+        if self.fused_from is not None:
+            self.fused = self._fused_levels(range(self.fused_from, len(shapes)), dev)
+
+    def _fused_levels(self, levels: range, dev: object) -> FusedLevels:
+        """Pointers to the fused levels' arrays (allocated above, never moved)."""
+
+        def ptrs(arrays: list) -> wp.array:
+            return wp.array([a.ptr if a is not None else 0 for a in arrays], dtype=wp.uint64, device=dev)
+
+        f = FusedLevels()
+        f.r = ptrs([self.r[lv] for lv in levels])
+        f.z = ptrs([self.z[lv] for lv in levels])
+        f.diag = ptrs([self.diag[lv] for lv in levels])
+        f.res = ptrs([self.res[lv] if lv < len(self.res) else None for lv in levels])
+        f.wx, f.wy, f.wz = (ptrs([self.weights[lv][a] for lv in levels]) for a in range(3))
+        f.shape = wp.array([self.shapes[lv] for lv in levels], dtype=wp.vec3i, device=dev)
+        f.count = len(levels)
+        return f
 
     @staticmethod
     def _face_arrays(shape: tuple[int, ...], dev: object) -> list[wp.array]:
@@ -602,7 +824,8 @@ class Multigrid:
         def sweep(lv: int, color: int, first: int) -> None:
             L.launch(ph, smooth, self.pairs[lv], [color, first, self.r[lv], *operator(lv), zr[lv], state])
 
-        for lv in range(last):  # down: pre-smooth red then black, restrict the residual (red cells only)
+        top = last if self.fused_from is None else self.fused_from  # the levels below run in one launch
+        for lv in range(top):  # down: pre-smooth red then black, restrict the residual (red cells only)
             for s in range(self.sweeps):
                 if lv == 0 or s > 0:  # a coarse level's first red half sweep is the restriction's
                     sweep(lv, 0, int(s == 0))
@@ -613,10 +836,15 @@ class Multigrid:
             L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
         if last == 0:  # a single level: the coarsest smoothing is the whole V-cycle, from z = 0
             sweep(0, 0, 1)
-        for _ in range(self.coarse_sweeps):  # red (the restriction's), then (black, red) k times
-            sweep(last, 1, 0)
-            sweep(last, 0, 0)
-        for lv in range(last - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
+        if self.fused_from is not None:
+            n = self.fused_threads
+            inputs = [self.fused, self.sweeps, self.coarse_sweeps, self.c1[top], n, state]
+            L.launch(ph, fused_cycle, n, inputs, block_dim=n)
+        else:
+            for _ in range(self.coarse_sweeps):  # red (the restriction's), then (black, red) k times
+                sweep(last, 1, 0)
+                sweep(last, 0, 0)
+        for lv in range(top - 1, -1, -1):  # up: correct and post-smooth black then red (the adjoint order)
             L.launch(ph, prolong, self.pairs[lv], [0, zr[lv + 1], d[lv], zr[lv], state])
             for s in range(self.sweeps):
                 sweep(lv, 1, 0)

@@ -4,6 +4,7 @@ agrees with Jacobi-PCG, and its iteration count does not grow with the grid whil
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import warp as wp
 
 from hpcevap.air import multigrid as mg
@@ -230,3 +231,41 @@ def test_iterations_do_not_grow_with_the_grid() -> None:
     # 12^3 and (90, 8) at 24^3. Allow one extra multigrid iteration for the different flow at 24^3.
     assert its[24][0] >= 1.6 * its[12][0]
     assert its[24][1] <= its[12][1] + 1 and its[24][1] <= 10
+
+
+@pytest.mark.parametrize("device", [d.alias for d in wp.get_devices()])
+def test_fused_coarse_levels_give_the_launched_vcycle_to_the_bit(device: str) -> None:
+    """``fused_cycle`` runs the levels of at most ``FUSED_CELLS`` cells in one block: the same passes in the
+    same order as their separate launches, each cell's arithmetic unchanged, and red-black half sweeps
+    whose cells depend only on the other color, so the V-cycle is the same to the bit on every device
+    (on a GPU with 256 threads striding the cells, on the CPU with one). Grids with 1, 2 and 3 fused
+    levels, a long channel's flat coarsest level (k = 7 coarsest sweeps), one and two sweeps, random solids
+    and an open face."""
+    for shape, fused in (((12, 10, 8), 2), ((32, 32, 32), 3), ((64, 8, 8), 2), ((24, 24, 8), 1)):
+        for sweeps in (1, 2):
+            static = _flags(shape, 0.15)
+            launcher = KernelLauncher(device)
+            grids = [
+                mg.Multigrid(launcher, "test", _face_types(shape, True), static, sweeps=sweeps, fuse=f)
+                for f in (True, False)
+            ]
+            assert grids[0].levels - grids[0].fused_from == fused and grids[1].fused_from is None
+            flag = wp.array(static, dtype=wp.int32, device=device)
+            open_count = np.zeros(shape, dtype=np.int32)
+            open_count[-1] = 1
+            open_count = wp.array(open_count, dtype=wp.int32, device=device)
+            r = wp.array(
+                np.where(static == 0, RNG.standard_normal(shape), 0.0), dtype=wp.float64, device=device
+            )
+            out = []
+            for grid in grids:
+                grid.prepare(flag, open_count, 0.0, 1.0e4, True)
+                z, p = (wp.zeros(shape, dtype=wp.float64, device=device) for _ in range(2))
+                scalars = wp.zeros(8, dtype=wp.float64, device=device)
+                grid.apply(r, z, wp.zeros(2, dtype=wp.int32, device=device), scalars, 0, 1, p)
+                out.append((z.numpy(), scalars.numpy()[0], [a.numpy() for a in grid.z[1:]]))
+            assert np.any(out[0][0] != 0.0)
+            assert np.array_equal(out[0][0], out[1][0]), (shape, sweeps)
+            assert out[0][1] == out[1][1]  # r.z
+            for a, b in zip(out[0][2], out[1][2], strict=True):
+                assert np.array_equal(a, b)  # every level's z
