@@ -561,18 +561,31 @@ def block_sync():
 
 
 @wp.func
+def level_cells(p: wp.uint64, n: wp.vec3i) -> wp.array3d(dtype=wp.float64):
+    """A fused level's cell array (shape n) at p."""
+    return wp.array(ptr=p, shape=(n[0], n[1], n[2]), dtype=wp.float64)
+
+
+@wp.func
+def level_faces(p: wp.uint64, n: wp.vec3i, axis: int) -> wp.array3d(dtype=wp.float32):
+    """A fused level's face weights along axis (shape n + 1 along it) at p."""
+    e = wp.vec3i(0)
+    e[axis] = 1
+    return wp.array(ptr=p, shape=(n[0] + e[0], n[1] + e[1], n[2] + e[2]), dtype=wp.float32)
+
+
+@wp.func
 def fused_smooth(L: FusedLevels, lv: int, color: int, c1: wp.float64, lane: int, lanes: int):
     """``smooth`` (not ``first``) on fused level lv, the block's threads striding its pairs of cells."""
     n = L.shape[lv]
-    r = wp.array(ptr=L.r[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    wx = wp.array(ptr=L.wx[lv], shape=(n[0] + 1, n[1], n[2]), dtype=wp.float32)
-    wy = wp.array(ptr=L.wy[lv], shape=(n[0], n[1] + 1, n[2]), dtype=wp.float32)
-    wz = wp.array(ptr=L.wz[lv], shape=(n[0], n[1], n[2] + 1), dtype=wp.float32)
+    z = level_cells(L.z[lv], n)
+    wx, wy, wz = level_faces(L.wx[lv], n, 0), level_faces(L.wy[lv], n, 1), level_faces(L.wz[lv], n, 2)
     pz = (n[2] + 1) // 2
     for t in range(lane, n[0] * n[1] * pz, lanes):
-        smooth_pair(color, 0, r, diag, wx, wy, wz, 1, c1, z, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+        i, j, m = t // (n[1] * pz), (t // pz) % n[1], t % pz
+        smooth_pair(
+            color, 0, level_cells(L.r[lv], n), level_cells(L.diag[lv], n), wx, wy, wz, 1, c1, z, i, j, m
+        )
     block_sync()
 
 
@@ -580,23 +593,18 @@ def fused_smooth(L: FusedLevels, lv: int, color: int, c1: wp.float64, lane: int,
 def fused_restrict(L: FusedLevels, lv: int, c1: wp.float64, lane: int, lanes: int):
     """``residual`` on fused level lv, then ``restrict_residual`` into lv + 1."""
     n = L.shape[lv]
-    r = wp.array(ptr=L.r[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    res = wp.array(ptr=L.res[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    wx = wp.array(ptr=L.wx[lv], shape=(n[0] + 1, n[1], n[2]), dtype=wp.float32)
-    wy = wp.array(ptr=L.wy[lv], shape=(n[0], n[1] + 1, n[2]), dtype=wp.float32)
-    wz = wp.array(ptr=L.wz[lv], shape=(n[0], n[1], n[2] + 1), dtype=wp.float32)
+    res = level_cells(L.res[lv], n)
+    wx, wy, wz = level_faces(L.wx[lv], n, 0), level_faces(L.wy[lv], n, 1), level_faces(L.wz[lv], n, 2)
     pz = (n[2] + 1) // 2
     for t in range(lane, n[0] * n[1] * pz, lanes):
-        residual_pair(0, r, z, diag, wx, wy, wz, 1, c1, res, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+        i, j, m = t // (n[1] * pz), (t // pz) % n[1], t % pz
+        r, z, diag = level_cells(L.r[lv], n), level_cells(L.z[lv], n), level_cells(L.diag[lv], n)
+        residual_pair(0, r, z, diag, wx, wy, wz, 1, c1, res, i, j, m)
     block_sync()
-    m = L.shape[lv + 1]
-    cr = wp.array(ptr=L.r[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
-    cz = wp.array(ptr=L.z[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
-    cd = wp.array(ptr=L.diag[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
-    for t in range(lane, m[0] * m[1] * m[2], lanes):
-        restrict_cell(0, res, cd, cr, cz, t // (m[1] * m[2]), (t // m[2]) % m[1], t % m[2])
+    c = L.shape[lv + 1]
+    for t in range(lane, c[0] * c[1] * c[2], lanes):
+        cr, cz, cd = level_cells(L.r[lv + 1], c), level_cells(L.z[lv + 1], c), level_cells(L.diag[lv + 1], c)
+        restrict_cell(0, res, cd, cr, cz, t // (c[1] * c[2]), (t // c[2]) % c[1], t % c[2])
     block_sync()
 
 
@@ -604,13 +612,11 @@ def fused_restrict(L: FusedLevels, lv: int, c1: wp.float64, lane: int, lanes: in
 def fused_prolong(L: FusedLevels, lv: int, lane: int, lanes: int):
     """``prolong`` from fused level lv + 1 into lv."""
     n = L.shape[lv]
-    m = L.shape[lv + 1]
-    z = wp.array(ptr=L.z[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    diag = wp.array(ptr=L.diag[lv], shape=(n[0], n[1], n[2]), dtype=wp.float64)
-    coarse = wp.array(ptr=L.z[lv + 1], shape=(m[0], m[1], m[2]), dtype=wp.float64)
+    coarse = level_cells(L.z[lv + 1], L.shape[lv + 1])
     pz = (n[2] + 1) // 2
     for t in range(lane, n[0] * n[1] * pz, lanes):
-        prolong_pair(0, coarse, diag, z, t // (n[1] * pz), (t // pz) % n[1], t % pz)
+        i, j, m = t // (n[1] * pz), (t // pz) % n[1], t % pz
+        prolong_pair(0, coarse, level_cells(L.diag[lv], n), level_cells(L.z[lv], n), i, j, m)
     block_sync()
 
 
