@@ -35,14 +35,12 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from hpcevap.air.grid import AIR
 from hpcevap.air.pcg import padded_cell
 from hpcevap.air.sampling import AirGridView
 
 PAIRS = 8
 """Cells per surfel: the 2 x 2 x 2 trilinear stencil."""
-
-AIR = wp.constant(0)
-"""``cell_flag`` value of an air cell (Algorithm 1 line 7)."""
 
 
 @wp.func
@@ -104,18 +102,41 @@ def nearest_air_cells(
 
 
 @wp.kernel
+def mark_air_near(cell_flag: wp.array3d(dtype=wp.int32), air_near: wp.array3d(dtype=wp.int32)):
+    """air_near = 1 where the 3 x 3 x 3 cells around a cell hold an air cell: the 4 x 4 x 4 block of
+    ``nearest_air_cells`` is the union of those of its 8 stencil cells, so a particle none of whose stencil
+    cells is marked (deep in the liquid) has no air cell in it and skips the 64 reads."""
+    i, j, k = wp.tid()
+    near = 0
+    for a in range(3):
+        for b in range(3):
+            for c in range(3):
+                ii = i - 1 + a
+                jj = j - 1 + b
+                kk = k - 1 + c
+                if ii >= 0 and jj >= 0 and kk >= 0:
+                    if ii < cell_flag.shape[0] and jj < cell_flag.shape[1] and kk < cell_flag.shape[2]:
+                        if cell_flag[ii, jj, kk] == AIR:
+                            near = 1
+    air_near[i, j, k] = near
+
+
+@wp.kernel
 def particle_cell_pairs(
     particle_x: wp.array(dtype=wp.vec3),
     particle_active: wp.array(dtype=wp.int32),
     air: AirGridView,
+    air_near: wp.array3d(dtype=wp.int32),
     pair_cell: wp.array(dtype=wp.int32),
     pair_weight: wp.array(dtype=wp.float64),
 ):
     """Algorithm 1 line 12, particles <-> grid: trilinear weights over the 8 surrounding air-cell centres, or
-    the nearest air cells when none of the 8 is air (``nearest_air_cells``)."""
+    the nearest air cells when none of the 8 is air (``nearest_air_cells``) and one is near air
+    (``mark_air_near``; otherwise that search would find none)."""
     p = wp.tid()
     base = p * PAIRS
     total = wp.float64(0.0)
+    near = int(0)  # noqa: UP018 (Warp: a variable changed inside a loop must not be a literal)
     g = (particle_x[p] - air.origin) / air.h - wp.vec3(0.5, 0.5, 0.5)
     i0 = int(wp.floor(g[0]))
     j0 = int(wp.floor(g[1]))
@@ -142,6 +163,7 @@ def particle_cell_pairs(
             and j < air.ny
             and k < air.nz
         ):
+            near = near | air_near[i, j, k]
             if air.cell_flag[i, j, k] == AIR:
                 wx = wp.where(di == 1, fx, one - fx)
                 wy = wp.where(dj == 1, fy, one - fy)
@@ -152,7 +174,7 @@ def particle_cell_pairs(
         pair_cell[base + n] = cell
         pair_weight[base + n] = w
         total += w
-    if total <= wp.float64(0.0) and particle_active[p] != 0:
+    if total <= wp.float64(0.0) and near != 0:
         total = nearest_air_cells(g, i0, j0, k0, air, pair_cell, pair_weight, base)
     for n in range(PAIRS):
         if total > wp.float64(0.0):

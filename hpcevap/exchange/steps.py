@@ -13,7 +13,13 @@ import warp as wp
 
 from hpcevap.exchange import texture_gate
 from hpcevap.exchange.cells import clear_cell_scratch
-from hpcevap.exchange.neighbors import clear_flag, flags_changed, mask_static_pairs, particle_cell_pairs
+from hpcevap.exchange.neighbors import (
+    clear_flag,
+    flags_changed,
+    mark_air_near,
+    mask_static_pairs,
+    particle_cell_pairs,
+)
 from hpcevap.exchange.steps_heat_mass import (
     heat_transfer,
     particle_evaporation,
@@ -97,6 +103,7 @@ def neighbors(x: Any) -> None:
     )
     if x.liquid is not None:
         q = x.liquid
+        L.launch(ph, mark_air_near, x.shape, [x.air.cell_flag, x.cell_air_near])
         L.launch(
             ph,
             particle_cell_pairs,
@@ -105,6 +112,7 @@ def neighbors(x: Any) -> None:
                 q.particle_x,
                 q.particle_active,
                 x.air_view,
+                x.cell_air_near,
                 x.particle_pair_cell,
                 x.particle_pair_weight,
             ],

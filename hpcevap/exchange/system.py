@@ -114,6 +114,8 @@ class ExchangeSystem(System):
                 "particle_pair_heat",
                 "particle_pair_mass",
             )
+            self.cell_air_near = wp.zeros(self.shape, dtype=wp.int32, device=dev)
+            """1 where an air cell lies within one cell (neighbors.mark_air_near), scratch"""
             self.liquid_c = wp.full(n, liquid.liquid_heat_capacity, dtype=wp.float32, device=dev)
             self.liquid_kappa = wp.full(n, liquid.liquid_conductivity, dtype=wp.float32, device=dev)
             self.liquid_fixed = wp.zeros(n, dtype=wp.int32, device=dev)

@@ -8,7 +8,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.sampling import AirGridView, air_grid_view
-from hpcevap.exchange.neighbors import PAIRS, particle_cell_pairs
+from hpcevap.exchange.neighbors import PAIRS, mark_air_near, particle_cell_pairs
 
 DEVICE = "cpu"
 
@@ -76,13 +76,17 @@ def pairs_for(grid: Grid, x: np.ndarray, active: np.ndarray | None = None, devic
     act = np.ones(n, dtype=np.int32) if active is None else active.astype(np.int32)
     pc = wp.zeros(n * PAIRS, dtype=wp.int32, device=device)
     pw = wp.zeros(n * PAIRS, dtype=wp.float64, device=device)
+    view = grid.view()
+    near = wp.zeros(view.cell_flag.shape, dtype=wp.int32, device=device)
+    wp.launch(mark_air_near, dim=near.shape, inputs=[view.cell_flag, near], device=device)
     wp.launch(
         particle_cell_pairs,
         dim=n,
         inputs=[
             wp.array(x.astype(np.float32), dtype=wp.vec3, device=device),
             wp.array(act, dtype=wp.int32, device=device),
-            grid.view(),
+            view,
+            near,
             pc,
             pw,
         ],

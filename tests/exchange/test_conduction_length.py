@@ -13,7 +13,13 @@ import warp as wp
 
 from hpcevap.constants import AIR_CONDUCTIVITY, AIR_DENSITY, AIR_HEAT_CAPACITY, WATER_CONDUCTIVITY
 from hpcevap.exchange.heat import heat_conductance, heat_flux
-from hpcevap.exchange.neighbors import PAIRS, mask_static_pairs, particle_cell_pairs, static_stencil
+from hpcevap.exchange.neighbors import (
+    PAIRS,
+    mark_air_near,
+    mask_static_pairs,
+    particle_cell_pairs,
+    static_stencil,
+)
 from hpcevap.model import init_warp
 
 from .synthetic import Grid
@@ -51,13 +57,17 @@ def particle_pairs(device: str, grid: Grid, x: np.ndarray):
     n = len(x)
     pc = wp.zeros(n * PAIRS, dtype=wp.int32, device=device)
     pw = wp.zeros(n * PAIRS, dtype=wp.float64, device=device)
+    view = grid.view()
+    near = wp.zeros(view.cell_flag.shape, dtype=wp.int32, device=device)
+    wp.launch(mark_air_near, dim=near.shape, inputs=[view.cell_flag, near], device=device)
     wp.launch(
         particle_cell_pairs,
         dim=n,
         inputs=[
             wp.array(x.astype(np.float32), dtype=wp.vec3, device=device),
             wp.ones(n, dtype=wp.int32, device=device),
-            grid.view(),
+            view,
+            near,
             pc,
             pw,
         ],

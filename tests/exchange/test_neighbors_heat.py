@@ -8,7 +8,7 @@ import warp as wp
 from hpcevap.constants import AIR_CONDUCTIVITY, AIR_DENSITY, AIR_HEAT_CAPACITY, WATER_CONDUCTIVITY
 from hpcevap.exchange.cells import apply_cell_heat
 from hpcevap.exchange.heat import heat_conductance, heat_flux
-from hpcevap.exchange.neighbors import PAIRS, mask_static_pairs, static_stencil
+from hpcevap.exchange.neighbors import PAIRS, mask_static_pairs, particle_cell_pairs, static_stencil
 
 from .synthetic import DEVICE, f32, f64, i32, make_grid, pairs_for, vec3
 
@@ -34,6 +34,43 @@ def test_trilinear_weights_reproduce_linear_field_and_skip_non_air():
     touching = (cells >= 0).any(axis=1)
     np.testing.assert_allclose(w[touching].sum(axis=1), 1.0, rtol=1e-14)
     assert np.all(w[~touching] == 0.0)
+
+
+def test_particles_deep_in_the_liquid_skip_the_fallback_search_and_nothing_else_changes():
+    """``mark_air_near`` lets a particle whose 8 stencil cells have no air within one cell skip the 4 x 4 x 4
+    fallback search, which could find none: the pairs are the same to the bit as with the search done for
+    every particle. A 10^3 grid whose inner 6^3 is liquid (2) with a few solid cells, particles everywhere
+    in the domain: some at the surface fall back, the deep ones skip."""
+    rng = np.random.default_rng(4)
+    shape = (10, 10, 10)
+    flags = np.zeros(shape, dtype=np.int32)
+    flags[2:8, 2:8, 2:8] = 2
+    flags[rng.random(shape) < 0.05] = 1
+    grid = make_grid(shape, h=0.01, flags=flags)
+    x = rng.uniform(0.0, 0.1, (3000, 3))
+    view = grid.view()
+    out = []
+    for near in (None, np.ones(shape, dtype=np.int32)):
+        if near is None:
+            pc, pw = pairs_for(grid, x)
+        else:
+            pc = wp.zeros(len(x) * PAIRS, dtype=wp.int32, device=DEVICE)
+            pw = wp.zeros(len(x) * PAIRS, dtype=wp.float64, device=DEVICE)
+            inputs = [vec3(x), i32(np.ones(len(x))), view, i32(near), pc, pw]
+            wp.launch(particle_cell_pairs, dim=len(x), inputs=inputs, device=DEVICE)
+        out.append((pc.numpy(), pw.numpy()))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+    cells = out[0][0].reshape(-1, PAIRS)
+    g = np.floor(x / 0.01 - 0.5).astype(int)
+    stencil_air = np.zeros(len(x), bool)
+    for d in np.ndindex(2, 2, 2):
+        c = g + np.array(d)
+        inside = np.all((c >= 0) & (c < 10), axis=1)
+        cc = np.clip(c, 0, 9)
+        stencil_air |= inside & (flags[cc[:, 0], cc[:, 1], cc[:, 2]] == 0)
+    fell_back = ~stencil_air & (cells >= 0).any(axis=1)
+    deep = np.all((x > 0.035) & (x < 0.065), axis=1)
+    assert fell_back.sum() > 20 and deep.sum() > 20 and np.all(cells[deep] == -1)
 
 
 def test_static_stencil_falls_back_one_cell_out_along_the_normal():
