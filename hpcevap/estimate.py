@@ -44,7 +44,8 @@ LIQUID_HASH_GRIDS = 3
 AIR_PER_CELL = 252
 """Cell and face arrays, the PCG vectors and the multigrid hierarchy (about 1/7 more)."""
 SURFACE_PER_TEXEL = 191
-EXCHANGE_PER_CELL = 88
+EXCHANGE_PER_CELL = 92
+"""The exchange's cell arrays: its per-step accumulators, the masking flags, the cells near air."""
 EXCHANGE_PER_SLOT = 495
 """Eight particle-cell pairs (cell, weight, conductance, heat, mass) and the adjust buffers."""
 EXCHANGE_PER_RIGID = 404

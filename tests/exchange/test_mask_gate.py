@@ -29,10 +29,10 @@ def test_pairs_are_those_of_the_current_flags_and_unchanged_flags_skip_the_maski
         per_step.append(launches[0])
     x.launcher.on_launch = None
     per_step = np.array(per_step)
-    # the scratch cleared, the particles paired, the stale flag cleared, the flags compared: 4 launches; with
-    # the masking 2 more (rigids and texels)
-    assert set(per_step) <= {4, 6}, per_step
-    assert (per_step == 6).any() and (per_step == 4).any(), per_step
+    # the scratch cleared, the cells near air marked, the particles paired, the stale flag cleared, the flags
+    # compared: 5 launches; with the masking 2 more (rigids and texels)
+    assert set(per_step) <= {5, 7}, per_step
+    assert (per_step == 7).any() and (per_step == 5).any(), per_step
     pairs = [a.numpy().copy() for a in (x.texel_pair_cell, x.texel_pair_weight, x.rigid_pair_cell)]
     steps.mask_static_surfels(x)  # what masking with the current flags gives
     again = [a.numpy() for a in (x.texel_pair_cell, x.texel_pair_weight, x.rigid_pair_cell)]
