@@ -30,7 +30,7 @@ from typing import Any
 
 import warp as wp
 
-from hpcevap.air.pcg import padded_cell
+from hpcevap.air.grid import padded_cell
 from hpcevap.air.transport import (
     advective_fluxes,
     apply_limited_flux,

@@ -158,3 +158,45 @@ def mark_liquid(
         if i < cell_flag.shape[0] and j < cell_flag.shape[1] and k < cell_flag.shape[2]:
             if cell_flag[i, j, k] != SOLID:
                 cell_flag[i, j, k] = LIQUID
+
+
+@wp.func
+def unravel(t: int, ny: int, nz: int) -> wp.vec3i:
+    return wp.vec3i(t // (ny * nz), (t // nz) % ny, t % nz)
+
+
+@wp.func
+def padded_cell(t: int, nx: int, ny: int, nz: int) -> wp.vec3i:
+    """Cell of thread t of a launch padded to whole blocks of BLOCK threads, or (-1, -1, -1) for a padding
+    thread (it still joins the block sums, with zeros)."""
+    if t < nx * ny * nz:
+        return unravel(t, ny, nz)
+    return wp.vec3i(-1, -1, -1)
+
+
+@wp.kernel
+def clear_flag(flag: wp.array(dtype=wp.int32)):
+    """flag[0] = 0 (before ``flags_changed``)."""
+    flag[0] = 0
+
+
+@wp.kernel
+def flags_changed(
+    cell_flag: wp.array3d(dtype=wp.int32),
+    masked_flag: wp.array3d(dtype=wp.int32),
+    changed: wp.array(dtype=wp.int32),
+):
+    """changed = 1 when some cell's flag differs from ``masked_flag`` (the flags its user last acted on, -1
+    before the first: the exchange's masking, the multigrid's levels), which takes the current flags.
+    Launched over the cells padded to whole blocks: one store per block with a change."""
+    t = wp.tid()
+    c = padded_cell(t, cell_flag.shape[0], cell_flag.shape[1], cell_flag.shape[2])
+    d = 0
+    if c[0] >= 0:
+        f = cell_flag[c[0], c[1], c[2]]
+        if f != masked_flag[c[0], c[1], c[2]]:
+            d = 1
+            masked_flag[c[0], c[1], c[2]] = f
+    block = wp.tile_max(wp.tile(d))
+    if t % wp.block_dim() == 0 and block[0] != 0:
+        changed[0] = 1

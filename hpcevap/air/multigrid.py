@@ -57,8 +57,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, is_air, shifted
-from hpcevap.air.pcg import SevenPointOperator, padded_cell, set_operator
+from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, clear_flag, flags_changed, is_air, padded_cell, shifted
+from hpcevap.air.pcg import SevenPointOperator, set_operator
 from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 
@@ -745,6 +745,9 @@ class Multigrid:
         # humid_channel 10 / 10 / 10 at 32 / 64 / 128 cells long (8 x 2 x 2 coarsest; was 9 / 10 / 10).
         self.coarse_sweeps = max(1, max(shapes[-1]) - 1)
         self.cells0 = int(np.prod(shapes[0]))
+        self.prepared_flag = wp.full(shapes[0], -1, dtype=wp.int32, device=dev)
+        """The level-0 flags of the last preparation (-1: none yet), for ``prepare``'s comparison."""
+        self.flags_stale = wp.zeros(1, dtype=wp.int32, device=dev)
         small = [lv for lv in range(1, len(shapes)) if np.prod(shapes[lv]) <= FUSED_CELLS]
         self.fused_from = small[0] if small and fuse else None
         """The first level that ``fused_cycle`` runs (with all coarser ones), None: every level launches."""
@@ -784,25 +787,43 @@ class Multigrid:
         self, cell_flag: wp.array, open_count: wp.array, c0: float, c1: float, dirichlet: bool
     ) -> None:
         """Once per solve, before the CG loop: coarse air cells from the current (liquid-dependent) flags, and
-        each level's diagonal (0 off its unknowns) for the operator c0, c1 / 4^l. With static flags a repeat
-        of the last preparation launches nothing: its result is already in the level arrays (a host-side
-        decision on host values, so a captured step stays launches only)."""
+        each level's diagonal (0 off its unknowns) for the operator c0, c1 / 4^l. The level arrays are a
+        function of the flags and the operator alone, and nothing else writes them: with static flags a
+        repeat of the last preparation launches nothing (a host-side decision on host values, so a captured
+        step stays launches only); with flags that change (liquid cells), its launches run in a
+        ``wp.capture_if`` on the device's comparison of the flags with those of the last preparation
+        (``grid.flags_changed``), i.e. only in the steps where a liquid cell appeared or went."""
         key = (cell_flag.ptr, open_count.ptr, c0, c1, dirichlet)
         if self.flags_static and key == self.prepared:
             return
+        if not self.flags_static and self.prepared is not None and key != self.prepared:
+            self.prepared_flag.fill_(-1)  # another operator or other arrays: prepare whatever the flags
         self.prepared = key
-        L = self.launcher
         self.flag[0], self.open[0] = cell_flag, open_count
+        ops = []
+        for lv in range(self.levels):
+            self.c1[lv] = c1 / 4.0**lv
+            ops.append(set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, self.c1[lv], dirichlet))
+        if self.flags_static:
+            self._prepare_levels(ops)
+            return
+        L = self.launcher
+        L.launch(self.phase, clear_flag, 1, [self.flags_stale])
+        inputs = [cell_flag, self.prepared_flag, self.flags_stale]
+        L.launch(self.phase, flags_changed, padded(self.cells0), inputs, block_dim=BLOCK)
+        wp.capture_if(self.flags_stale, on_true=lambda: self._prepare_levels(ops))
+
+    def _prepare_levels(self, ops: list) -> None:
+        """The launches of ``prepare``: each level's flags, face weights and diagonal."""
+        L = self.launcher
         for lv in range(self.levels):
             corners = tuple(n + 1 for n in self.shapes[lv])
             if lv > 0:
                 L.launch(self.phase, coarsen_flags, self.shapes[lv], [self.flag[lv - 1], self.flag[lv]])
                 L.launch(self.phase, coarsen_weights, corners, [*self.weights[lv - 1], *self.weights[lv]])
             else:
-                L.launch(self.phase, face_weights, corners, [cell_flag, *self.weights[0]])
-            self.c1[lv] = c1 / 4.0**lv
-            op = set_operator(self.ops[lv], self.flag[lv], self.open[lv], c0, self.c1[lv], dirichlet)
-            inputs = [op, *self.weights[lv], open_face_weight(lv), self.diag[lv]]
+                L.launch(self.phase, face_weights, corners, [self.flag[0], *self.weights[0]])
+            inputs = [ops[lv], *self.weights[lv], open_face_weight(lv), self.diag[lv]]
             L.launch(self.phase, level_diagonal, self.shapes[lv], inputs)
 
     def apply(

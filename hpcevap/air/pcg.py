@@ -19,7 +19,7 @@ from typing import Any
 
 import warp as wp
 
-from hpcevap.air.grid import AIR, is_air, shifted
+from hpcevap.air.grid import AIR, is_air, padded_cell, shifted
 from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 # slots of PCG.scalars (float64)
@@ -34,20 +34,6 @@ BETA = 7
 # slots of PCG.state (int32)
 DONE = 0
 ITERATIONS = 1
-
-
-@wp.func
-def unravel(t: int, ny: int, nz: int) -> wp.vec3i:
-    return wp.vec3i(t // (ny * nz), (t // nz) % ny, t % nz)
-
-
-@wp.func
-def padded_cell(t: int, nx: int, ny: int, nz: int) -> wp.vec3i:
-    """Cell of thread t of a launch padded to whole blocks of BLOCK threads, or (-1, -1, -1) for a padding
-    thread (it still joins the block sums, with zeros)."""
-    if t < nx * ny * nz:
-        return unravel(t, ny, nz)
-    return wp.vec3i(-1, -1, -1)
 
 
 @wp.struct

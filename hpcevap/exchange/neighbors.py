@@ -36,7 +36,6 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.grid import AIR
-from hpcevap.air.pcg import padded_cell
 from hpcevap.air.sampling import AirGridView
 
 PAIRS = 8
@@ -258,30 +257,3 @@ def static_stencil(
     cells = np.stack([c0, c1], axis=1).reshape(-1)
     weights = np.stack([w0, w1], axis=1).reshape(-1)
     return cells.astype(np.int32), weights
-
-
-@wp.kernel
-def clear_flag(flag: wp.array(dtype=wp.int32)):
-    flag[0] = 0
-
-
-@wp.kernel
-def flags_changed(
-    cell_flag: wp.array3d(dtype=wp.int32),
-    masked_flag: wp.array3d(dtype=wp.int32),
-    changed: wp.array(dtype=wp.int32),
-):
-    """changed = 1 when some cell's flag differs from ``masked_flag`` (the flags of the last masking, -1
-    before the first), which takes the current flags. Launched over the cells padded to whole blocks: one
-    store per block with a change."""
-    t = wp.tid()
-    c = padded_cell(t, cell_flag.shape[0], cell_flag.shape[1], cell_flag.shape[2])
-    d = 0
-    if c[0] >= 0:
-        f = cell_flag[c[0], c[1], c[2]]
-        if f != masked_flag[c[0], c[1], c[2]]:
-            d = 1
-            masked_flag[c[0], c[1], c[2]] = f
-    block = wp.tile_max(wp.tile(d))
-    if t % wp.block_dim() == 0 and block[0] != 0:
-        changed[0] = 1

@@ -11,11 +11,10 @@ from typing import Any
 
 import warp as wp
 
+from hpcevap.air.grid import clear_flag, flags_changed
 from hpcevap.exchange import texture_gate
 from hpcevap.exchange.cells import clear_cell_scratch
 from hpcevap.exchange.neighbors import (
-    clear_flag,
-    flags_changed,
     mark_air_near,
     mask_static_pairs,
     particle_cell_pairs,

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.air.pcg import padded_cell
+from hpcevap.air.grid import padded_cell
 from hpcevap.air.sampling import AirGridView
 from hpcevap.thermo import wp_saturation_vapor_pressure, wp_vapor_pressure
 

@@ -63,11 +63,46 @@ def test_with_liquid_the_flag_work_runs_every_step() -> None:
     m = _model("drop")
     assert m.liquid is not None and not m.air.flags_static and m.surface.tracks_wetting
     k = _kernels_per_step(m)
-    assert k["reset_flags"] == k["mark_liquid"] == k["advance_wetting_history"] == k["flags_changed"] == 1, k
-    # the rigid particles' and the texels' pairs, re-masked in a step whose flags changed
-    # (tests/exchange/test_mask_gate.py)
+    assert k["reset_flags"] == k["mark_liquid"] == k["advance_wetting_history"] == 1, k
+    # the flags compared twice, for the multigrid's levels and the static surfels' pairs, each of which is
+    # then rebuilt in a step whose flags changed (tests/exchange/test_mask_gate.py)
+    assert k["flags_changed"] == 2, k
     assert k["mask_static_pairs"] in (0, 2), k
-    assert k["face_weights"] == 1 and k["level_diagonal"] == m.air.pressure_solver.preconditioner.levels
+    levels = m.air.pressure_solver.preconditioner.levels
+    assert (k["face_weights"], k["level_diagonal"]) in ((0, 0), (1, levels)), k
+
+
+def test_the_multigrid_levels_are_rebuilt_when_and_only_when_the_flags_changed() -> None:
+    """``Multigrid.prepare`` launches its level kernels only in steps whose cell flags differ from those of
+    its last preparation, and its levels are then those of the current flags: over the drop's first 60
+    steps (falling 1 cm onto the plate and spreading) some steps rebuild and some do not, and at the end the
+    level arrays equal a preparation from scratch."""
+    m = _model("drop")
+    mg = m.air.pressure_solver.preconditioner
+    dt = 4.0e-4
+    rebuilt = []
+    for _ in range(60):
+        launch = m.launcher.launch
+        seen: Counter[str] = Counter()
+
+        def spy(phase, kernel, *args, _seen=seen, _launch=launch, **kwargs):
+            _seen[kernel.key] += 1
+            return _launch(phase, kernel, *args, **kwargs)
+
+        m.launcher.launch = spy
+        try:
+            for s in m.systems:
+                s.step(dt)
+        finally:
+            m.launcher.launch = launch
+        rebuilt.append(seen["level_diagonal"] > 0)
+    assert any(rebuilt) and not all(rebuilt), rebuilt
+    got = [a.numpy().copy() for a in (*mg.diag, *mg.flag[1:])]
+    mg.prepared_flag.fill_(-1)  # a preparation from scratch with the current flags
+    a = m.air
+    mg.prepare(a.cell_flag, a.open_count, **a.pressure_operator())
+    for g, want in zip(got, (*mg.diag, *mg.flag[1:]), strict=True):
+        np.testing.assert_array_equal(g, want.numpy())
 
 
 def test_the_set_up_products_are_what_a_step_would_recompute() -> None:
