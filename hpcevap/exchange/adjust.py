@@ -109,6 +109,16 @@ def mass_extremes(
         wp.atomic_max(extremes, 1, block_pos[0])
 
 
+@wp.kernel
+def light_present(
+    extremes: wp.array(dtype=wp.float64), light_mass: wp.float64, gate: wp.array(dtype=wp.int32)
+):
+    """gate = 1 if the lightest particle of ``mass_extremes`` is below ``light_mass`` (one thread). The pairs
+    applied after the extremes never make a particle lighter (a merge adds, a redistribution leaves both at
+    their mean), so with gate 0 no particle is light when the forced merge and the removal run."""
+    gate[0] = wp.where(-extremes[0] < light_mass, 1, 0)
+
+
 @wp.func
 def may_pair(
     m_i: wp.float64,

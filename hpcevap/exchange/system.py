@@ -181,6 +181,7 @@ class ExchangeSystem(System):
             self.merge_partner = wp.zeros(liquid.capacity, dtype=wp.int32, device=dev)
             self.swap_partner = wp.zeros(liquid.capacity, dtype=wp.int32, device=dev)
             self.mass_extremes = wp.zeros(2, dtype=wp.float64, device=dev)  # adjust.mass_extremes
+            self.light_gate = wp.zeros(1, dtype=wp.int32, device=dev)  # adjust.light_present
             # Light-particle handling (hpcevap.exchange.adjust): per-receiver donations and per-cell latent
             # heat demand, both zero between steps (their consumers clear them).
             self.donation = wp.zeros((liquid.capacity, DONATION_COLUMNS), dtype=wp.float64, device=dev)

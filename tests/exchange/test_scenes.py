@@ -131,3 +131,42 @@ def test_isolated_light_particle_never_cools_the_air_below_the_bound():
             assert q.particle_mass.numpy()[i] == w * q.base_mass  # nothing evaporated, nothing deleted
         assert abs(total() - before) <= 1e-14 * before  # float64 round-off of the sums
         assert np.nanmax(relative_humidity(model)) < 1.0
+
+
+def test_the_light_particle_kernels_run_only_in_steps_with_a_light_particle():
+    """``adjust.light_present`` gates the forced merge and the removal on the step's lightest particle: the
+    drop at test resolution, all its particles near weight 1, launches none of their kernels; with one
+    particle at w = 0.01 (below removal_weight 0.02) it launches them (the gate reads the masses before the
+    pairs act, and no pair makes a particle lighter)."""
+    from collections import Counter
+
+    from hpcevap.config import load_scene
+    from hpcevap.model import Model
+
+    from .scenes import SCENES, TEST_RESOLUTION
+
+    model = Model.from_scene(load_scene(SCENES / "drop.toml", TEST_RESOLUTION["drop"]), "cpu")
+    q, x = model.liquid, model.exchange
+    launch = x.launcher.launch
+    for w in (None, 0.01):
+        if w is not None:
+            m = q.particle_mass.numpy()
+            i = int(np.flatnonzero(q.particle_active.numpy())[len(m) // 4])
+            m[i] = w * q.base_mass
+            q.particle_mass.assign(m)
+        seen: Counter[str] = Counter()
+
+        def spy(phase, kernel, *args, _seen=seen, **kwargs):
+            _seen[kernel.key] += 1
+            return launch(phase, kernel, *args, **kwargs)
+
+        x.launcher.launch = spy
+        try:
+            model.exchange.step(0.0004)
+        finally:
+            x.launcher.launch = launch
+        light_kernels = ("choose_receivers", "donate_light_particles", "removal_heat_demand")
+        assert all(seen[k] == (0 if w is None else 1) for k in light_kernels), seen
+        assert seen["apply_removal_heat"] == 1  # the cells' side is applied every step
+        if w is not None:  # its pair (the neighbour most unlike it) shared their mass first: not light now
+            assert q.particle_mass.numpy()[i] > 0.4 * q.base_mass
