@@ -161,8 +161,9 @@ def mark_liquid(
 
 
 @wp.func
-def unravel(t: int, ny: int, nz: int) -> wp.vec3i:
-    return wp.vec3i(t // (ny * nz), (t // nz) % ny, t % nz)
+def unflat_cell(c: int, ny: int, nz: int) -> wp.vec3i:
+    """Cell (i, j, k) of the flat index (i * ny + j) * nz + k."""
+    return wp.vec3i(c // (ny * nz), (c // nz) % ny, c % nz)
 
 
 @wp.func
@@ -170,7 +171,7 @@ def padded_cell(t: int, nx: int, ny: int, nz: int) -> wp.vec3i:
     """Cell of thread t of a launch padded to whole blocks of BLOCK threads, or (-1, -1, -1) for a padding
     thread (it still joins the block sums, with zeros)."""
     if t < nx * ny * nz:
-        return unravel(t, ny, nz)
+        return unflat_cell(t, ny, nz)
     return wp.vec3i(-1, -1, -1)
 
 

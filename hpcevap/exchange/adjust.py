@@ -55,9 +55,10 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from hpcevap.air.grid import unflat_cell
 from hpcevap.air.sampling import AirGridView
 from hpcevap.exchange.evaporation import T_FLOOR_K, phase_change_latent_heat
-from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.liquid.initial import lattice_sum
 from hpcevap.liquid.kernels import cubic_w_np
 

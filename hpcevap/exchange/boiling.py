@@ -40,10 +40,11 @@ import numpy as np
 import warp as wp
 
 from hpcevap import thermo
+from hpcevap.air.grid import unflat_cell
 from hpcevap.air.sampling import AirGridView
 from hpcevap.exchange.cells import air_weight
 from hpcevap.exchange.evaporation import particle_evaporation_apply
-from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 
 PHASE = "exchange.boil"
 

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import warp as wp
 
+from hpcevap.air.grid import unflat_cell
 from hpcevap.air.sampling import AirGridView
-from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.thermo import wp_vapor_pressure
 
 

@@ -30,10 +30,11 @@ from __future__ import annotations
 
 import warp as wp
 
+from hpcevap.air.grid import unflat_cell
 from hpcevap.air.sampling import AirGridView, sample_air_velocity
 from hpcevap.constants import R_WATER_VAPOR, TRIPLE_POINT_K
 from hpcevap.exchange.cells import air_weight, interp_vapor_pressure
-from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.thermo import (
     EvaporationLaw,
     wp_latent_heat_vaporization,

@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from hpcevap.exchange.neighbors import AIR, PAIRS, unflat_cell
+from hpcevap.air.grid import AIR, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.launch import KernelLauncher
 
 CANDIDATES_PER_LANE = 8

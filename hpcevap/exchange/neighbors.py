@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from hpcevap.air.grid import AIR
+from hpcevap.air.grid import AIR, unflat_cell
 from hpcevap.air.sampling import AirGridView
 
 PAIRS = 8
@@ -45,11 +45,6 @@ PAIRS = 8
 @wp.func
 def flat_cell(i: int, j: int, k: int, ny: int, nz: int) -> int:
     return (i * ny + j) * nz + k
-
-
-@wp.func
-def unflat_cell(c: int, ny: int, nz: int) -> wp.vec3i:
-    return wp.vec3i(c // (ny * nz), (c // nz) % ny, c % nz)
 
 
 @wp.func

@@ -30,10 +30,11 @@ from __future__ import annotations
 
 import warp as wp
 
+from hpcevap.air.grid import unflat_cell
 from hpcevap.air.sampling import AirGridView, sample_air_velocity
 from hpcevap.exchange.cells import air_weight, interp_vapor_pressure
 from hpcevap.exchange.evaporation import damping_of, phase_change_latent_heat
-from hpcevap.exchange.neighbors import PAIRS, unflat_cell
+from hpcevap.exchange.neighbors import PAIRS
 from hpcevap.thermo import EvaporationLaw, wp_saturation_vapor_pressure, wp_smith_rate
 
 PairValues = wp.types.vector(length=PAIRS, dtype=wp.float64)
