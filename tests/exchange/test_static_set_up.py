@@ -26,11 +26,8 @@ def _model(name: str, *extra: str) -> Model:
     return Model.from_scene(load_scene(SCENES / f"{name}.toml", [*TEST_RESOLUTION[name], *extra]), "cpu")
 
 
-def _kernels_per_step(model: Model) -> Counter[str]:
-    """Launches per kernel name in one step at the scene's dt, after a first step."""
-    dt = model.scene.config.time.dt_s
-    for s in model.systems:
-        s.step(dt)
+def _counted_step(model: Model, dt: float) -> Counter[str]:
+    """Launches per kernel name in one step of dt."""
     seen: Counter[str] = Counter()
     launch = model.launcher.launch
 
@@ -45,6 +42,14 @@ def _kernels_per_step(model: Model) -> Counter[str]:
     finally:
         model.launcher.launch = launch
     return seen
+
+
+def _kernels_per_step(model: Model) -> Counter[str]:
+    """Launches per kernel name in one step at the scene's dt, after a first step."""
+    dt = model.scene.config.time.dt_s
+    for s in model.systems:
+        s.step(dt)
+    return _counted_step(model, dt)
 
 
 def test_without_liquid_the_step_launches_no_flag_work() -> None:
@@ -80,22 +85,7 @@ def test_the_multigrid_levels_are_rebuilt_when_and_only_when_the_flags_changed()
     m = _model("drop")
     mg = m.air.pressure_solver.preconditioner
     dt = 4.0e-4
-    rebuilt = []
-    for _ in range(60):
-        launch = m.launcher.launch
-        seen: Counter[str] = Counter()
-
-        def spy(phase, kernel, *args, _seen=seen, _launch=launch, **kwargs):
-            _seen[kernel.key] += 1
-            return _launch(phase, kernel, *args, **kwargs)
-
-        m.launcher.launch = spy
-        try:
-            for s in m.systems:
-                s.step(dt)
-        finally:
-            m.launcher.launch = launch
-        rebuilt.append(seen["level_diagonal"] > 0)
+    rebuilt = [_counted_step(m, dt)["level_diagonal"] > 0 for _ in range(60)]
     assert any(rebuilt) and not all(rebuilt), rebuilt
     got = [a.numpy().copy() for a in (*mg.diag, *mg.flag[1:])]
     mg.prepared_flag.fill_(-1)  # a preparation from scratch with the current flags
