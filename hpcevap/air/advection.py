@@ -32,10 +32,13 @@ import warp as wp
 
 from hpcevap.air.grid import padded_cell
 from hpcevap.air.transport import (
+    Transported,
     advective_fluxes,
     apply_limited_flux,
+    apply_limited_fluxes,
     boundary_net_inflow,
     donor_scale,
+    donor_scales,
     fold_step_inflow,
 )
 from hpcevap.launch import BLOCK, padded
@@ -135,78 +138,66 @@ class ScalarAdvection:
         self.not_done = wp.zeros(1, dtype=wp.int32, device=dev)
         self.step_inflow = wp.zeros(1, dtype=wp.float64, device=dev)
         """This step's net inflow of vapour and fog, folded into ``air.boundary_inflow`` at its end."""
-        self.always = wp.array([0, 1], dtype=wp.int32, device=dev)
-        """A sub-step state that never idles, for the limiter launches of the diffusion."""
         nx, ny, nz = air.shape
         self.cell_threads = padded(nx * ny * nz)
         faces = 2 * (ny * nz + nx * nz + nx * ny)
         self.boundary_threads = padded(faces)
-        self.carried: list[tuple[wp.array, wp.array, float]] = []
-        """Further water scalars moved like the vapour: (cell mass, nozzle density, ambient density)."""
+        self.scalars: list[Transported] = []
+        """The scalars moved together, each with its scratch (``transport.Transported``): vapour and heat
+        content, then what ``carry`` adds."""
+        self.scalar_array: wp.array | None = None
+        self.add(air.cell_vapor, air.nozzle_vapor_density, air.ambient_vapor_density, 0.5, first=True)
+        self.add(air.heat, air.nozzle_temperature, air.ambient_temperature, 0.0)
+
+    def add(self, q: wp.array, nozzle: wp.array, ambient: float, weight: float, first: bool = False) -> None:
+        """Move q with the others; the first scalar uses the air's own scratch (``flux``, ``donor``,
+        ``q_start``, shared with the diffusion, which runs outside the advection), the others their own."""
+        air = self.air
+        t = Transported()
+        t.q = q
+        if first:
+            t.stage, (t.flux_u, t.flux_v, t.flux_w), t.donor = air.q_start, air.flux, air.donor
+        else:
+            t.stage, t.donor = wp.zeros_like(q), wp.zeros_like(q)
+            t.flux_u, t.flux_v, t.flux_w = (wp.zeros_like(f) for f in air.flux)
+        t.nozzle = nozzle
+        t.ambient = wp.float64(ambient)
+        t.weight = wp.float64(weight)
+        self.scalars.append(t)
+        self.scalar_array = wp.array(self.scalars, dtype=Transported, device=air.device)
 
     def carry(self, q: wp.array, nozzle: wp.array, ambient: float) -> None:
         """Move the cell water mass q with the air as the vapour is (same sub-steps, limiter, and booking of
         what crosses open and nozzle faces in ``boundary_inflow``): the fog of ``saturation_adjustment``."""
-        self.carried.append((q, nozzle, ambient))
+        self.add(q, nozzle, ambient, 0.5)
 
-    def limit_and_apply(self, phase: str, q: wp.array, weight: float, substep: wp.array) -> None:
-        """Donor-limit the face fluxes in ``air.flux``, book weight x the boundary inflow, add them to q."""
-        self._limited_stage(phase, q, q, None, weight, substep)
-
-    def _limited_stage(
-        self, phase: str, src: wp.array, out: wp.array, base: Any, weight: float, substep: wp.array
-    ) -> None:
-        """With the fluxes of ``src`` in ``air.flux``: donor scales from src, weight x the limited boundary
-        inflow booked, and out = src + d, or with an array ``base`` (else None) out = (base + src + d) / 2
-        (one launch each)."""
+    def limit_and_apply(self, phase: str, q: wp.array) -> None:
+        """Donor-limit the face fluxes in ``air.flux`` and add them to q (the diffusion's fluxes)."""
         air = self.air
         L = air.launcher
-        L.launch(phase, donor_scale, air.shape, [src, *air.flux, substep, air.donor])
-        if weight != 0.0:
-            nx, ny, nz = air.shape
-            L.launch(
-                phase,
-                boundary_net_inflow,
-                self.boundary_threads,
-                [nx, ny, nz, weight, *air.flux, air.donor, substep, self.step_inflow],
-                block_dim=BLOCK,
-            )
-        average = base is not None
-        inputs = [*air.flux, air.donor, substep, base if average else src, src, int(average), out]
-        L.launch(phase, apply_limited_flux, air.shape, inputs)
+        L.launch(phase, donor_scale, air.shape, [q, *air.flux, air.donor])
+        L.launch(phase, apply_limited_flux, air.shape, [*air.flux, air.donor, q])
 
-    def _fluxes(self, q: wp.array, nozzle: wp.array, ambient: float) -> None:
+    def _stage(self, stage: int) -> None:
+        """One limited forward-Euler stage of SSP-RK2 for every scalar: fluxes, donor scales, booked inflow
+        and the update (stage 0 into ``stage``, stage 1 averaged into q)."""
         air = self.air
+        L = air.launcher
         nx, ny, nz = air.shape
-        air.launcher.launch(
+        S = len(self.scalars)
+        sc = self.scalar_array
+        grid = [*air.faces, *air.face_type, air.cell_flag]
+        inputs = [*grid, sc, stage, 1.0 / air.cell_volume, air.cell_size**2, self.sub_dt, self.substep]
+        L.launch(self.PHASE, advective_fluxes, (S, nx + 1, ny + 1, nz + 1), inputs)
+        L.launch(self.PHASE, donor_scales, (S, nx, ny, nz), [sc, stage, self.substep])
+        L.launch(
             self.PHASE,
-            advective_fluxes,
-            (nx + 1, ny + 1, nz + 1),
-            [
-                *air.faces,
-                *air.face_type,
-                air.cell_flag,
-                q,
-                nozzle,
-                ambient,
-                1.0 / air.cell_volume,
-                air.cell_size**2,
-                self.sub_dt,
-                self.substep,
-                *air.flux,
-            ],
+            boundary_net_inflow,
+            (S, self.boundary_threads),
+            [nx, ny, nz, sc, self.substep, self.step_inflow],
+            block_dim=BLOCK,
         )
-
-    def _rk2(self, q: wp.array, nozzle: wp.array, ambient: float, weight: float) -> None:
-        """SSP-RK2: two limited forward-Euler stages averaged with the start (second order in time: a single
-        Euler step spirals a rotating blob outward by ~(omega dt)^2 / 2 per step); the boundary accumulator
-        gets half of each stage's boundary flux, exactly what the average takes in. The first stage goes to
-        ``air.q_start`` (q keeps the start); the second is averaged with q in the same launch."""
-        one = self.air.q_start
-        self._fluxes(q, nozzle, ambient)
-        self._limited_stage(self.PHASE, q, one, None, weight, self.substep)
-        self._fluxes(one, nozzle, ambient)
-        self._limited_stage(self.PHASE, one, q, q, weight, self.substep)
+        L.launch(self.PHASE, apply_limited_fluxes, (S, nx, ny, nz), [sc, stage, self.substep])
 
     def measure_courant(self, phase: str, dt: float, slot: int) -> None:
         """courant[slot] = max of nu over the cells for the current faces (slots 0 and 3 are cleared by the
@@ -243,10 +234,11 @@ class ScalarAdvection:
         )
 
         def substep() -> None:
-            self._rk2(air.cell_vapor, air.nozzle_vapor_density, air.ambient_vapor_density, 0.5)
-            self._rk2(air.heat, air.nozzle_temperature, air.ambient_temperature, 0.0)
-            for q, nozzle, ambient in self.carried:
-                self._rk2(q, nozzle, ambient, 0.5)
+            # SSP-RK2: two limited forward-Euler stages averaged with the start (second order in time: a
+            # single Euler step spirals a rotating blob outward by ~(omega dt)^2 / 2 per step); the boundary
+            # accumulator gets half of each stage's boundary flux, exactly what the average takes in.
+            self._stage(0)
+            self._stage(1)
             L.launch(self.PHASE, advance_substep, 1, [self.substep, self.not_done])
 
         if self.use_while:

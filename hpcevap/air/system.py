@@ -205,7 +205,7 @@ class AirSystem(AirDiagnosticsMixin, System):
                 self.flux[axis].shape,
                 [axis, self.q_implicit, self.cell_flag, c1, self.flux[axis]],
             )
-        self.advection.limit_and_apply("air.diffuse", q, 0.0, self.advection.always)
+        self.advection.limit_and_apply("air.diffuse", q)
 
     def _forces(self, dt: float) -> None:
         L = self.launcher

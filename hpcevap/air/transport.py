@@ -12,9 +12,12 @@ than the cell holds (the scale is applied to the face flux itself, so conservati
 is never added). These kernels move one sub-step; ``advection.py`` chooses how many a step needs (the
 scheme is explicit: stable, bounded and limiter-free only while a sub-step moves under a cell's worth).
 
-Launches: one stage is three (the fluxes of all three axes, the donor scales, and the limited update that
-applies each face's scaled flux on the fly and, in the second stage, the SSP-RK2 average), plus one for the
-boundary inflow of the booked scalar.
+Launches: one stage of the advection is four for all the scalars it moves together (vapour, heat content,
+fog): the fluxes of all three axes, the donor scales, the booked boundary inflow, and the limited update
+that applies each face's scaled flux on the fly and, in the second stage, the SSP-RK2 average. A scalar is
+a ``Transported`` (its cells and scratch), and the kernels take an array of them with the scalar as the
+first launch dimension, so a further scalar costs no launch. The diffusion applies one scalar's fluxes at a
+time (``donor_scale``, ``apply_limited_flux``).
 """
 
 from __future__ import annotations
@@ -109,6 +112,32 @@ def advective_face_flux(
     return out
 
 
+@wp.struct
+class Transported:
+    """A cell scalar the advection moves, with its scratch: the cell amounts q, the first SSP-RK2 stage, the
+    face fluxes of the current stage, the donor scales, the density carried in through each nozzle and open
+    face, and the share of the limited boundary inflow booked as water (0.5 a stage for vapour and fog, whose
+    two stages are averaged; 0 for heat)."""
+
+    q: wp.array3d(dtype=wp.float64)
+    stage: wp.array3d(dtype=wp.float64)
+    flux_u: wp.array3d(dtype=wp.float64)
+    flux_v: wp.array3d(dtype=wp.float64)
+    flux_w: wp.array3d(dtype=wp.float64)
+    donor: wp.array3d(dtype=wp.float64)
+    nozzle: wp.array(dtype=wp.float64)
+    ambient: wp.float64
+    weight: wp.float64
+
+
+@wp.func
+def stage_source(t: Transported, stage: int) -> wp.array3d(dtype=wp.float64):
+    """What stage 0 and 1 of SSP-RK2 move: the cells, then the first stage."""
+    if stage == 0:
+        return t.q
+    return t.stage
+
+
 @wp.kernel
 def advective_fluxes(
     face_u: wp.array3d(dtype=float),
@@ -118,43 +147,42 @@ def advective_fluxes(
     type_v: wp.array3d(dtype=wp.int32),
     type_w: wp.array3d(dtype=wp.int32),
     cell_flag: wp.array3d(dtype=wp.int32),
-    q: wp.array3d(dtype=wp.float64),
-    nozzle_density: wp.array(dtype=wp.float64),
-    ambient_density: wp.float64,
+    scalars: wp.array(dtype=Transported),
+    stage: int,
     inv_volume: wp.float64,
     area: wp.float64,
     sub_dt: wp.array(dtype=wp.float64),
     substep: wp.array(dtype=wp.int32),
-    flux_u: wp.array3d(dtype=wp.float64),
-    flux_v: wp.array3d(dtype=wp.float64),
-    flux_w: wp.array3d(dtype=wp.float64),
 ):
-    """flux = u A dt c_face on the faces of all three axes (dt = sub_dt[0], planned on device), launched over
-    (nx + 1, ny + 1, nz + 1): thread (i, j, k) does the x, y and z faces with that index that exist."""
+    """flux = u A dt c_face of each scalar's stage source on the faces of all three axes (dt = sub_dt[0],
+    planned on device), launched over (scalars, nx + 1, ny + 1, nz + 1): thread (s, i, j, k) does scalar s's
+    x, y and z faces with that index that exist."""
     if idle(substep):
         return
     area_dt = area * sub_dt[0]
-    ambient = ambient_density
-    i, j, k = wp.tid()
+    s, i, j, k = wp.tid()
+    t = scalars[s]
+    q = stage_source(t, stage)
+    ambient = t.ambient
     f = wp.vec3i(i, j, k)
     nx = cell_flag.shape[0]
     ny = cell_flag.shape[1]
     nz = cell_flag.shape[2]
     if j < ny and k < nz:
         u = wp.float64(face_u[i, j, k])
-        t = type_u[i, j, k]
-        a = advective_face_flux(0, f, u, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
-        flux_u[i, j, k] = a
+        ft = type_u[i, j, k]
+        a = advective_face_flux(0, f, u, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
+        t.flux_u[i, j, k] = a
     if i < nx and k < nz:
         v = wp.float64(face_v[i, j, k])
-        t = type_v[i, j, k]
-        b = advective_face_flux(1, f, v, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
-        flux_v[i, j, k] = b
+        ft = type_v[i, j, k]
+        b = advective_face_flux(1, f, v, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
+        t.flux_v[i, j, k] = b
     if i < nx and j < ny:
         w = wp.float64(face_w[i, j, k])
-        t = type_w[i, j, k]
-        c = advective_face_flux(2, f, w, t, cell_flag, q, nozzle_density, ambient, inv_volume, area_dt)
-        flux_w[i, j, k] = c
+        ft = type_w[i, j, k]
+        c = advective_face_flux(2, f, w, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
+        t.flux_w[i, j, k] = c
 
 
 @wp.kernel
@@ -185,26 +213,45 @@ def outgoing(flux: wp.array3d(dtype=wp.float64), c: wp.vec3i, axis: int) -> wp.f
     )
 
 
+@wp.func
+def donor_factor(
+    q: wp.array3d(dtype=wp.float64),
+    flux_u: wp.array3d(dtype=wp.float64),
+    flux_v: wp.array3d(dtype=wp.float64),
+    flux_w: wp.array3d(dtype=wp.float64),
+    c: wp.vec3i,
+) -> wp.float64:
+    """s = min(1, q / outflow) with a 1e-12 margin so that round-off cannot take a cell below zero."""
+    out = outgoing(flux_u, c, 0) + outgoing(flux_v, c, 1) + outgoing(flux_w, c, 2)
+    s = wp.float64(1.0)
+    avail = wp.max(q[c[0], c[1], c[2]], wp.float64(0.0)) * wp.float64(1.0 - 1.0e-12)
+    if out > avail:
+        s = avail / out
+    return s
+
+
 @wp.kernel
 def donor_scale(
     q: wp.array3d(dtype=wp.float64),
     flux_u: wp.array3d(dtype=wp.float64),
     flux_v: wp.array3d(dtype=wp.float64),
     flux_w: wp.array3d(dtype=wp.float64),
-    substep: wp.array(dtype=wp.int32),
     scale: wp.array3d(dtype=wp.float64),
 ):
-    """s = min(1, q / outflow) with a 1e-12 margin so that round-off cannot take a cell below zero."""
+    """``donor_factor`` of one scalar's fluxes (the diffusion)."""
+    i, j, k = wp.tid()
+    scale[i, j, k] = donor_factor(q, flux_u, flux_v, flux_w, wp.vec3i(i, j, k))
+
+
+@wp.kernel
+def donor_scales(scalars: wp.array(dtype=Transported), stage: int, substep: wp.array(dtype=wp.int32)):
+    """``donor_factor`` of each scalar's stage source and fluxes, over (scalars, nx, ny, nz)."""
     if idle(substep):
         return
-    i, j, k = wp.tid()
-    c = wp.vec3i(i, j, k)
-    out = outgoing(flux_u, c, 0) + outgoing(flux_v, c, 1) + outgoing(flux_w, c, 2)
-    s = wp.float64(1.0)
-    avail = wp.max(q[i, j, k], wp.float64(0.0)) * wp.float64(1.0 - 1.0e-12)
-    if out > avail:
-        s = avail / out
-    scale[i, j, k] = s
+    s, i, j, k = wp.tid()
+    t = scalars[s]
+    q = stage_source(t, stage)
+    t.donor[i, j, k] = donor_factor(q, t.flux_u, t.flux_v, t.flux_w, wp.vec3i(i, j, k))
 
 
 @wp.func
@@ -225,33 +272,49 @@ def limited(
     return F
 
 
+@wp.func
+def net_limited(
+    flux_u: wp.array3d(dtype=wp.float64),
+    flux_v: wp.array3d(dtype=wp.float64),
+    flux_w: wp.array3d(dtype=wp.float64),
+    scale: wp.array3d(dtype=wp.float64),
+    c: wp.vec3i,
+) -> wp.float64:
+    """d = limited flux in through the low faces of cell c - out through its high faces."""
+    d = limited(flux_u, scale, 0, c) - limited(flux_u, scale, 0, shifted(c, 0, 1))
+    d += limited(flux_v, scale, 1, c) - limited(flux_v, scale, 1, shifted(c, 1, 1))
+    d += limited(flux_w, scale, 2, c) - limited(flux_w, scale, 2, shifted(c, 2, 1))
+    return d
+
+
 @wp.kernel
 def apply_limited_flux(
     flux_u: wp.array3d(dtype=wp.float64),
     flux_v: wp.array3d(dtype=wp.float64),
     flux_w: wp.array3d(dtype=wp.float64),
     scale: wp.array3d(dtype=wp.float64),
-    substep: wp.array(dtype=wp.int32),
-    base: wp.array3d(dtype=wp.float64),
-    stage: wp.array3d(dtype=wp.float64),
-    average: int,
-    out: wp.array3d(dtype=wp.float64),
+    q: wp.array3d(dtype=wp.float64),
 ):
-    """d = limited flux in through the low faces - out through the high faces; out = stage + d, or with
-    ``average`` out = (base + stage + d) / 2, the second stage of SSP-RK2 (Shu & Osher 1988): a convex
-    combination, so positivity and the bounds of both stages carry over and the total stays exact. Each
-    thread reads only its own cell of base and stage, so out may be either of them."""
+    """q += ``net_limited`` of one scalar's fluxes (the diffusion)."""
+    i, j, k = wp.tid()
+    q[i, j, k] = q[i, j, k] + net_limited(flux_u, flux_v, flux_w, scale, wp.vec3i(i, j, k))
+
+
+@wp.kernel
+def apply_limited_fluxes(scalars: wp.array(dtype=Transported), stage: int, substep: wp.array(dtype=wp.int32)):
+    """Over (scalars, nx, ny, nz), d = ``net_limited``: stage 0 writes stage = q + d, stage 1 q = (q + stage +
+    d) / 2, the second stage of SSP-RK2 (Shu & Osher 1988): a convex combination, so positivity and the
+    bounds of both stages carry over and the total stays exact. Each thread reads only its own cell of q
+    and stage, so q may be written in place."""
     if idle(substep):
         return
-    i, j, k = wp.tid()
-    c = wp.vec3i(i, j, k)
-    d = limited(flux_u, scale, 0, c) - limited(flux_u, scale, 0, shifted(c, 0, 1))
-    d += limited(flux_v, scale, 1, c) - limited(flux_v, scale, 1, shifted(c, 1, 1))
-    d += limited(flux_w, scale, 2, c) - limited(flux_w, scale, 2, shifted(c, 2, 1))
-    v = stage[i, j, k] + d
-    if average != 0:
-        v = wp.float64(0.5) * (base[i, j, k] + v)
-    out[i, j, k] = v
+    s, i, j, k = wp.tid()
+    t = scalars[s]
+    d = net_limited(t.flux_u, t.flux_v, t.flux_w, t.donor, wp.vec3i(i, j, k))
+    if stage == 0:
+        t.stage[i, j, k] = t.q[i, j, k] + d
+    else:
+        t.q[i, j, k] = wp.float64(0.5) * (t.q[i, j, k] + (t.stage[i, j, k] + d))
 
 
 @wp.kernel
@@ -259,19 +322,18 @@ def boundary_net_inflow(
     nx: int,
     ny: int,
     nz: int,
-    weight: wp.float64,
-    flux_u: wp.array3d(dtype=wp.float64),
-    flux_v: wp.array3d(dtype=wp.float64),
-    flux_w: wp.array3d(dtype=wp.float64),
-    scale: wp.array3d(dtype=wp.float64),
+    scalars: wp.array(dtype=Transported),
     substep: wp.array(dtype=wp.int32),
     total: wp.array(dtype=wp.float64),
 ):
-    """total += weight * (limited flux into the domain) summed over the six boundary planes, one block sum per
-    256 faces; launched over 2 (ny nz + nx nz + nx ny) threads (every boundary face) padded to the block."""
-    if idle(substep):
+    """total += weight * (limited flux into the domain) summed over the six boundary planes of each scalar
+    with a weight, one block sum per 256 faces; launched over (scalars, 2 (ny nz + nx nz + nx ny) padded to
+    the block), so that a block holds one scalar's faces."""
+    s, t = wp.tid()
+    sc = scalars[s]
+    if idle(substep) or sc.weight == wp.float64(0.0):
         return  # the same for every thread of the block, so no thread misses the block sum below
-    t = wp.tid()
+    weight = sc.weight
     shape = wp.vec3i(nx, ny, nz)
     v = wp.float64(0.0)
     for axis in range(3):
@@ -288,11 +350,11 @@ def boundary_net_inflow(
             f[axis] = side * shape[axis]
             F = wp.float64(0.0)
             if axis == 0:
-                F = limited(flux_u, scale, 0, f)
+                F = limited(sc.flux_u, sc.donor, 0, f)
             elif axis == 1:
-                F = limited(flux_v, scale, 1, f)
+                F = limited(sc.flux_v, sc.donor, 1, f)
             else:
-                F = limited(flux_w, scale, 2, f)
+                F = limited(sc.flux_w, sc.donor, 2, f)
             if side == 0:
                 v = weight * F
             else:

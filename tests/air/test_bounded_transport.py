@@ -13,6 +13,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import warp as wp
 
 from hpcevap.air.system import AirSystem
@@ -117,3 +118,31 @@ def test_jet_cell_turning_liquid_is_bounded() -> None:
     # Liquid cells keep their vapour and nothing is moved into them: the budget still closes to round-off.
     inflow = air.diagnostics()["boundary_water_inflow"]
     assert abs(air.water_mass() - m0 - inflow) <= 1e-12 * air.water_mass()
+
+
+@pytest.mark.parametrize("device", [d.alias for d in wp.get_devices()])
+def test_scalars_moved_together_move_as_each_alone(device: str) -> None:
+    """The advection moves all its scalars in the same launches (one thread per scalar and face or cell). A
+    further scalar with the vapour's cells, nozzle densities and ambient density must then end equal to the
+    vapour to the bit, the vapour and heat of the same run equal those of a run without it to the bit,
+    and the booked inflow be the vapour's twice (round-off of the longer sum only): no scalar reads
+    another's slot, scratch or weight. humid_channel at dt = 0.02 s: its nozzle blows in through the x_min
+    face and air leaves through the open x_max face; at least two sub-steps a step, so that the later ones
+    run too. The vapour's diffusion is off: the twin, like the fog, is only advected."""
+    knobs = ["air.advection_substeps=2", "air.vapor_diffusivity_m2_s=0"]
+    alone = make_air("humid_channel", knobs, device=device)
+    both = make_air("humid_channel", knobs, device=device)
+    twin = wp.clone(both.cell_vapor)
+    both.advection.carry(twin, both.nozzle_vapor_density, both.ambient_vapor_density)
+    substeps = 0
+    for _ in range(40):
+        alone.step(0.02)
+        both.step(0.02)
+        substeps = max(substeps, both.advection.last()[0])
+    assert substeps >= 2
+    np.testing.assert_array_equal(twin.numpy(), both.cell_vapor.numpy())
+    np.testing.assert_array_equal(both.cell_vapor.numpy(), alone.cell_vapor.numpy())
+    np.testing.assert_array_equal(both.cell_temperature.numpy(), alone.cell_temperature.numpy())
+    one = alone.inflow_total()
+    assert one > 0.0  # the nozzle's vapour came in
+    assert both.inflow_total() == pytest.approx(2.0 * one, rel=1e-12, abs=0.0)
