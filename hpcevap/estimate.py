@@ -41,8 +41,13 @@ LIQUID_PER_BOUNDARY = 40
 LIQUID_PER_RIGID = 36
 LIQUID_HASH_GRIDS = 3
 """The liquid's hash grids: fluid, rigid surface samples, layered boundary."""
-AIR_PER_CELL = 252
-"""Cell and face arrays, the PCG vectors and the multigrid hierarchy (about 1/7 more)."""
+AIR_PER_CELL = 286
+"""Cell and face arrays, the PCG vectors, the multigrid hierarchy (about 1/7 more), and the heat content's
+advection scratch (``ADVECTED_PER_CELL``; the vapour's is the air's own)."""
+ADVECTED_PER_CELL = 42
+"""A further advected scalar's scratch: first stage, donor scales, face fluxes of three axes (float64)."""
+FOG_PER_CELL = 8 + ADVECTED_PER_CELL
+"""The fog of ``air.saturation_adjustment``: its cell masses and advection scratch."""
 SURFACE_PER_TEXEL = 191
 EXCHANGE_PER_CELL = 92
 """The exchange's cell arrays: its per-step accumulators, the masking flags, the cells near air."""
@@ -359,7 +364,8 @@ def estimate(scene: LoadedScene, stop_step: int | None = None, stop_time: float 
     if cfg.surface is not None:
         dev["surface"] = SURFACE_PER_TEXEL * c.texels + SYSTEM_OVERHEAD
     if cfg.air is not None:
-        dev["air"] = AIR_PER_CELL * c.cells + SYSTEM_OVERHEAD
+        fog = FOG_PER_CELL if cfg.air.saturation_adjustment else 0
+        dev["air"] = (AIR_PER_CELL + fog) * c.cells + SYSTEM_OVERHEAD
     if cfg.exchange is not None:
         liquid_and_surface = cfg.liquid is not None and cfg.surface is not None
         dev["exchange"] = (

@@ -33,11 +33,11 @@ import warp as wp
 from hpcevap.air.grid import padded_cell
 from hpcevap.air.transport import (
     Transported,
+    add_limited_fluxes,
     advective_fluxes,
-    apply_limited_flux,
     apply_limited_fluxes,
     boundary_net_inflow,
-    donor_scale,
+    diffusive_fluxes,
     donor_scales,
     fold_step_inflow,
 )
@@ -146,12 +146,23 @@ class ScalarAdvection:
         """The scalars moved together, each with its scratch (``transport.Transported``): vapour and heat
         content, then what ``carry`` adds."""
         self.scalar_array: wp.array | None = None
+        self.always = wp.array([0, 1], dtype=wp.int32, device=dev)
+        """A sub-step state that never idles, for the donor scales of the diffusion."""
         self.add(air.cell_vapor, air.nozzle_vapor_density, air.ambient_vapor_density, 0.5, first=True)
         self.add(air.heat, air.nozzle_temperature, air.ambient_temperature, 0.0)
+        kappa = (cfg.vapor_diffusivity_m2_s, cfg.thermal_diffusivity_m2_s)
+        diffused = []
+        for t, k in zip(self.scalars, kappa, strict=True):
+            t.diffusivity = wp.float64(k)
+            if k > 0.0:
+                diffused.append(t)
+        self.diffused = diffused
+        """The scalars the diffusion moves (vapour and heat content, where their diffusivity is not 0)."""
+        self.diffused_array = wp.array(diffused, dtype=Transported, device=dev) if diffused else None
 
     def add(self, q: wp.array, nozzle: wp.array, ambient: float, weight: float, first: bool = False) -> None:
         """Move q with the others; the first scalar uses the air's own scratch (``flux``, ``donor``,
-        ``q_start``, shared with the diffusion, which runs outside the advection), the others their own."""
+        ``q_start``), the others their own."""
         air = self.air
         t = Transported()
         t.q = q
@@ -163,6 +174,7 @@ class ScalarAdvection:
         t.nozzle = nozzle
         t.ambient = wp.float64(ambient)
         t.weight = wp.float64(weight)
+        t.diffusivity = wp.float64(0.0)
         self.scalars.append(t)
         self.scalar_array = wp.array(self.scalars, dtype=Transported, device=air.device)
 
@@ -171,12 +183,34 @@ class ScalarAdvection:
         what crosses open and nozzle faces in ``boundary_inflow``): the fog of ``saturation_adjustment``."""
         self.add(q, nozzle, ambient, 0.5)
 
-    def limit_and_apply(self, phase: str, q: wp.array) -> None:
-        """Donor-limit the face fluxes in ``air.flux`` and add them to q (the diffusion's fluxes)."""
+    def diffuse(self, dt: float) -> None:
+        """Line 10: (I - dt kappa Lap) q* = q by PCG for each diffused scalar (into its ``stage``), then the
+        fluxes kappa dt grad q* of all of them applied face by face, donor-limited (one launch each)."""
+        if self.diffused_array is None:
+            return
         air = self.air
+        h2 = air.cell_size**2
+        for t in self.diffused:
+            wp.copy(t.stage, t.q)
+            air.diffusion_solver.solve(
+                t.stage,
+                t.q,
+                air.cell_flag,
+                air.open_count,
+                c0=1.0,
+                c1=dt * float(t.diffusivity) / h2,
+                dirichlet=False,
+                tol=air.cfg.diffusion_tolerance,
+                max_iterations=air.cfg.diffusion_max_iterations,
+            )
         L = air.launcher
-        L.launch(phase, donor_scale, air.shape, [q, *air.flux, air.donor])
-        L.launch(phase, apply_limited_flux, air.shape, [*air.flux, air.donor, q])
+        nx, ny, nz = air.shape
+        S = len(self.diffused)
+        sc = self.diffused_array
+        ph = "air.diffuse"
+        L.launch(ph, diffusive_fluxes, (S, nx + 1, ny + 1, nz + 1), [air.cell_flag, sc, wp.float64(dt), h2])
+        L.launch(ph, donor_scales, (S, nx, ny, nz), [sc, 0, self.always])
+        L.launch(ph, add_limited_fluxes, (S, nx, ny, nz), [sc])
 
     def _stage(self, stage: int) -> None:
         """One limited forward-Euler stage of SSP-RK2 for every scalar: fluxes, donor scales, booked inflow

@@ -2,7 +2,7 @@
 
 from hpcevap.air.forces import apply_face_force, cell_center_velocity, cell_forces, vorticity
 from hpcevap.air.grid import mark_liquid, mark_particles_solid, reset_flags
-from hpcevap.air.transport import diffusive_flux, heat_to_temperature, temperature_to_heat
+from hpcevap.air.transport import heat_to_temperature, temperature_to_heat
 from hpcevap.air.velocity import (
     advect_velocity,
     divergence_times_dt,
@@ -16,7 +16,6 @@ __all__ = [
     "apply_face_force",
     "cell_center_velocity",
     "cell_forces",
-    "diffusive_flux",
     "divergence_times_dt",
     "enforce_velocity_bc",
     "heat_to_temperature",

@@ -125,7 +125,6 @@ class AirSystem(AirDiagnosticsMixin, System):
         self.flux = tuple(wp.zeros(s, dtype=wp.float64, device=dev) for s in fs)
         self.donor = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
         self.heat = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
-        self.q_implicit = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
         self.q_start = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
         self.rhs = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
         self.cell_velocity = wp.zeros(geom.shape, dtype=wp.vec3, device=dev)
@@ -180,32 +179,6 @@ class AirSystem(AirDiagnosticsMixin, System):
                 self.faces[axis].shape,
                 [axis, self.faces[axis], self.face_type[axis], self.cell_flag, self.nozzle_velocity],
             )
-
-    def _diffuse_scalar(self, q: wp.array, kappa: float, dt: float) -> None:
-        """(I - dt kappa Lap) q* = q by PCG, then the fluxes kappa dt grad q* are applied face by face."""
-        if kappa <= 0.0:
-            return
-        c1 = dt * kappa / self.cell_size**2
-        wp.copy(self.q_implicit, q)
-        self.diffusion_solver.solve(
-            self.q_implicit,
-            q,
-            self.cell_flag,
-            self.open_count,
-            c0=1.0,
-            c1=c1,
-            dirichlet=False,
-            tol=self.cfg.diffusion_tolerance,
-            max_iterations=self.cfg.diffusion_max_iterations,
-        )
-        for axis in range(3):
-            self.launcher.launch(
-                "air.diffuse",
-                K.diffusive_flux,
-                self.flux[axis].shape,
-                [axis, self.q_implicit, self.cell_flag, c1, self.flux[axis]],
-            )
-        self.advection.limit_and_apply("air.diffuse", q)
 
     def _forces(self, dt: float) -> None:
         L = self.launcher
@@ -302,8 +275,7 @@ class AirSystem(AirDiagnosticsMixin, System):
             "air.advect_scalars", K.temperature_to_heat, self.shape, [self.cell_temperature, V, self.heat]
         )
         self.advection.advance(dt)  # line 9, scalars: CFL sub-steps planned on the device (advection.py)
-        self._diffuse_scalar(self.cell_vapor, self.cfg.vapor_diffusivity_m2_s, dt)  # line 10
-        self._diffuse_scalar(self.heat, self.cfg.thermal_diffusivity_m2_s, dt)
+        self.advection.diffuse(dt)  # line 10
         self.launcher.launch(
             "air.diffuse",
             K.heat_to_temperature,

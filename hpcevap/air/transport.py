@@ -16,8 +16,9 @@ Launches: one stage of the advection is four for all the scalars it moves togeth
 fog): the fluxes of all three axes, the donor scales, the booked boundary inflow, and the limited update
 that applies each face's scaled flux on the fly and, in the second stage, the SSP-RK2 average. A scalar is
 a ``Transported`` (its cells and scratch), and the kernels take an array of them with the scalar as the
-first launch dimension, so a further scalar costs no launch. The diffusion applies one scalar's fluxes at a
-time (``donor_scale``, ``apply_limited_flux``).
+first launch dimension, so a further scalar costs no launch. The diffusion applies its fluxes the same way,
+after each scalar's implicit solve: ``diffusive_fluxes``, ``donor_scales``,
+``add_limited_fluxes``, one launch each for all the scalars it diffuses.
 """
 
 from __future__ import annotations
@@ -116,8 +117,9 @@ def advective_face_flux(
 class Transported:
     """A cell scalar the advection moves, with its scratch: the cell amounts q, the first SSP-RK2 stage, the
     face fluxes of the current stage, the donor scales, the density carried in through each nozzle and open
-    face, and the share of the limited boundary inflow booked as water (0.5 a stage for vapour and fog, whose
-    two stages are averaged; 0 for heat)."""
+    face, the share of the limited boundary inflow booked as water (0.5 a stage for vapour and fog, whose
+    two stages are averaged; 0 for heat), and the diffusivity kappa [m2 s-1] of its Fick's-law diffusion
+    (the diffusion's implicit solution q* lives in ``stage``, free once the advection is done)."""
 
     q: wp.array3d(dtype=wp.float64)
     stage: wp.array3d(dtype=wp.float64)
@@ -128,6 +130,7 @@ class Transported:
     nozzle: wp.array(dtype=wp.float64)
     ambient: wp.float64
     weight: wp.float64
+    diffusivity: wp.float64
 
 
 @wp.func
@@ -185,23 +188,46 @@ def advective_fluxes(
         t.flux_w[i, j, k] = c
 
 
-@wp.kernel
-def diffusive_flux(
+@wp.func
+def fick_flux(
     axis: int,
-    q_implicit: wp.array3d(dtype=wp.float64),
+    f: wp.vec3i,
+    q: wp.array3d(dtype=wp.float64),
     cell_flag: wp.array3d(dtype=wp.int32),
-    coefficient: wp.float64,
-    flux: wp.array3d(dtype=wp.float64),
-):
-    """Fick's law on the backward-Euler solution q*: flux = (dt kappa / h^2) (q*_lo - q*_hi) between two air
-    cells; zero through every domain face and into solid and liquid cells (their exchange is phase 3)."""
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+    c: wp.float64,
+) -> wp.float64:
+    """c (q_lo - q_hi) through face f along axis between two air cells; 0 through every domain face and into
+    solid and liquid cells."""
     lo = shifted(f, axis, -1)
     out = wp.float64(0.0)
     if is_air(cell_flag, lo) and is_air(cell_flag, f):
-        out = coefficient * (q_implicit[lo[0], lo[1], lo[2]] - q_implicit[i, j, k])
-    flux[i, j, k] = out
+        out = c * (q[lo[0], lo[1], lo[2]] - q[f[0], f[1], f[2]])
+    return out
+
+
+@wp.kernel
+def diffusive_fluxes(
+    cell_flag: wp.array3d(dtype=wp.int32),
+    scalars: wp.array(dtype=Transported),
+    dt: wp.float64,
+    h2: wp.float64,
+):
+    """Fick's law on each scalar's backward-Euler solution q* (in ``stage``): flux = (dt kappa / h^2) (q*_lo -
+    q*_hi) between two air cells; zero through every domain face and into solid and liquid cells (their
+    exchange is phase 3). Over (scalars, nx + 1, ny + 1, nz + 1), the faces of all three axes."""
+    s, i, j, k = wp.tid()
+    t = scalars[s]
+    c = dt * t.diffusivity / h2
+    f = wp.vec3i(i, j, k)
+    nx = cell_flag.shape[0]
+    ny = cell_flag.shape[1]
+    nz = cell_flag.shape[2]
+    if j < ny and k < nz:
+        t.flux_u[i, j, k] = fick_flux(0, f, t.stage, cell_flag, c)
+    if i < nx and k < nz:
+        t.flux_v[i, j, k] = fick_flux(1, f, t.stage, cell_flag, c)
+    if i < nx and j < ny:
+        t.flux_w[i, j, k] = fick_flux(2, f, t.stage, cell_flag, c)
 
 
 @wp.func
@@ -228,19 +254,6 @@ def donor_factor(
     if out > avail:
         s = avail / out
     return s
-
-
-@wp.kernel
-def donor_scale(
-    q: wp.array3d(dtype=wp.float64),
-    flux_u: wp.array3d(dtype=wp.float64),
-    flux_v: wp.array3d(dtype=wp.float64),
-    flux_w: wp.array3d(dtype=wp.float64),
-    scale: wp.array3d(dtype=wp.float64),
-):
-    """``donor_factor`` of one scalar's fluxes (the diffusion)."""
-    i, j, k = wp.tid()
-    scale[i, j, k] = donor_factor(q, flux_u, flux_v, flux_w, wp.vec3i(i, j, k))
 
 
 @wp.kernel
@@ -288,16 +301,12 @@ def net_limited(
 
 
 @wp.kernel
-def apply_limited_flux(
-    flux_u: wp.array3d(dtype=wp.float64),
-    flux_v: wp.array3d(dtype=wp.float64),
-    flux_w: wp.array3d(dtype=wp.float64),
-    scale: wp.array3d(dtype=wp.float64),
-    q: wp.array3d(dtype=wp.float64),
-):
-    """q += ``net_limited`` of one scalar's fluxes (the diffusion)."""
-    i, j, k = wp.tid()
-    q[i, j, k] = q[i, j, k] + net_limited(flux_u, flux_v, flux_w, scale, wp.vec3i(i, j, k))
+def add_limited_fluxes(scalars: wp.array(dtype=Transported)):
+    """q += ``net_limited`` of each scalar's fluxes and donor scales (the diffusion), over (scalars, nx, ny,
+    nz)."""
+    s, i, j, k = wp.tid()
+    t = scalars[s]
+    t.q[i, j, k] = t.q[i, j, k] + net_limited(t.flux_u, t.flux_v, t.flux_w, t.donor, wp.vec3i(i, j, k))
 
 
 @wp.kernel
