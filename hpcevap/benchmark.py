@@ -189,7 +189,7 @@ def _iterations(model: Any) -> dict[str, int]:
             out["pressure_pcg"] = air.pressure_solver.last()[0]
         out["advection_substeps"] = air.advection.last()[0]
         if air.cfg.thermal_diffusivity_m2_s > 0.0:
-            out["heat_diffusion_pcg"] = air.diffusion_solver.last()[0]
+            out["heat_diffusion_pcg"] = air.advection.diffusion_iterations(air.last_dt)
     if liquid is not None and getattr(liquid, "capacity", 0) > 0:
         from hpcevap.liquid import pcisph
 

@@ -12,9 +12,10 @@ Cases and references:
 - ``saturation``: p_sat(T) of the two formulas (Magnus, Eq. 11; Wagner & Pruss 1993, "iapws") against
   IAPWS-IF97 region 4 (the ``iapws`` package), max relative error over 0-100 degC and over 0-200 degC (the
   drop's plate is at 150 degC); run time of 10^6 evaluations in a Warp kernel. Shipped: iapws.
-- ``diffusion``: the air's implicit heat diffusion (backward Euler, 7-point Laplacian, PCG) of a planar
-  Gaussian against the heat kernel (tests/air/test_diffusion.py), max error [K] of a 40 K bump after 1.2 s;
-  sweep of cells per metre, steps, and the diffusion tolerance. Shipped: air.diffusion_tolerance = 1e-10.
+- ``diffusion``: the air's heat diffusion (7-point Laplacian; backward Euler by PCG, or forward Euler where
+  ``air.diffusion_scheme = "auto"`` finds dt kappa / h^2 <= 1/12) of a planar Gaussian against the heat
+  kernel (tests/air/test_diffusion.py), max error [K] of a 40 K bump after 1.2 s; sweep of cells per metre,
+  steps, the diffusion tolerance and the scheme. Shipped: air.diffusion_tolerance = 1e-10, scheme auto.
 - ``liquid_heat``: SPH heat conduction (Cleary & Monaghan 1999, paper Eq. 9) between a hot and a cold slab
   against the erfc solution (tests/liquid/test_heat.py), max error [K] of the 60 K step after 3 s.
 - ``hydrostatic``: the resting tank (configs/scenes/hydrostatic.toml), relative error of the time-averaged
@@ -82,8 +83,9 @@ def case_saturation(device: str) -> list[Row]:
     return rows
 
 
-def _air_gaussian(nx: int, steps: int, tol: float, device: str) -> tuple[float, float]:
-    """tests/air/test_diffusion.py's planar Gaussian on nx x 2 x 2 cells: (max error [K], wall [s])."""
+def _air_gaussian(nx: int, steps: int, tol: float, device: str, scheme: str) -> tuple[float, float, float]:
+    """tests/air/test_diffusion.py's planar Gaussian on nx x 2 x 2 cells: (max error [K], wall [s],
+    dt kappa / h^2)."""
     import warp as wp
 
     from hpcevap.air.system import AirSystem
@@ -101,6 +103,7 @@ def _air_gaussian(nx: int, steps: int, tol: float, device: str) -> tuple[float, 
         "air.vapor_diffusivity_m2_s=0.0",
         f"air.diffusion_tolerance={tol}",
         "air.diffusion_max_iterations=1000",
+        f"air.diffusion_scheme={scheme}",
     ]
     air = AirSystem(load_scene(SCENES / "humid_box.toml", overrides), KernelLauncher(device))
     x = air.geometry.centres(0) - 0.5
@@ -119,17 +122,26 @@ def _air_gaussian(nx: int, steps: int, tol: float, device: str) -> tuple[float, 
     wall = time.perf_counter() - t0
     s2 = sigma0**2 + 2 * kappa * end
     exact = t_amb + amplitude * np.sqrt(sigma0**2 / s2) * np.exp(-(x**2) / (2 * s2))
-    return float(np.abs(air.cell_temperature.numpy()[:, 0, 0] - exact).max()), wall
+    return float(np.abs(air.cell_temperature.numpy()[:, 0, 0] - exact).max()), wall, dt * kappa / h**2
 
 
 def case_diffusion(device: str) -> list[Row]:
     rows = []
-    settings = [(nx, round(12 * (nx / 40) ** 2), 1e-10) for nx in (20, 40, 80, 160)]  # dt ~ h^2
-    settings += [(80, 12, 1e-10), (80, 3, 1e-10), (80, 48, 1e-4), (80, 48, 1e-6)]  # dt and tolerance
-    for nx, steps, tol in settings:
-        err, wall = _air_gaussian(nx, steps, tol, device)
-        rows.append(_row("diffusion", {"cells_per_m": nx, "steps": steps, "tolerance": tol}, err, "K", wall,
-                         tol == 1e-10 and (nx, steps) == (80, 48)))  # fmt: skip
+    settings = [(nx, round(12 * (nx / 40) ** 2), 1e-10, "auto") for nx in (20, 40, 80, 160)]  # dt ~ h^2
+    settings += [
+        (80, 12, 1e-10, "auto"),
+        (80, 3, 1e-10, "auto"),
+        (80, 48, 1e-4, "auto"),
+        (80, 48, 1e-6, "auto"),
+    ]
+    # dt kappa / h^2 = 0.08 <= 1/12: "auto" diffuses by forward Euler, without a solve
+    settings += [(80, 96, 1e-10, "auto"), (80, 96, 1e-10, "implicit")]
+    for nx, steps, tol, scheme in settings:
+        err, wall, c = _air_gaussian(nx, steps, tol, device, scheme)
+        setting = {"cells_per_m": nx, "steps": steps, "tolerance": tol, "scheme": scheme}
+        setting["dt_kappa_over_h2"] = round(c, 3)
+        rows.append(_row("diffusion", setting, err, "K", wall,
+                         tol == 1e-10 and (nx, steps, scheme) == (80, 48, "auto")))  # fmt: skip
     return rows
 
 

@@ -117,6 +117,10 @@ def advance_substep(substep: wp.array(dtype=wp.int32), not_done: wp.array(dtype=
     not_done[0] = wp.where(substep[0] < substep[1], 1, 0)
 
 
+EXPLICIT_DIFFUSION_LIMIT = 1.0 / 12.0
+"""Largest dt D / h^2 diffused by forward Euler under ``air.diffusion_scheme = "auto"`` (``solves``)."""
+
+
 class ScalarAdvection:
     """Launches of the sub-stepped vapour and heat advection of an ``AirSystem`` (arrays are the system's)."""
 
@@ -183,26 +187,42 @@ class ScalarAdvection:
         what crosses open and nozzle faces in ``boundary_inflow``): the fog of ``saturation_adjustment``."""
         self.add(q, nozzle, ambient, 0.5)
 
+    def solves(self, dt: float, diffusivity: float) -> bool:
+        """Whether a scalar of this diffusivity diffuses by backward Euler (a PCG solve) at dt, else by
+        forward Euler (``air.diffusion_scheme``). Forward Euler at c = dt D / h^2 updates a cell to
+        (1 - n c) q_i + c sum q_nb over its n <= 6 air neighbours: for c <= 1/12 every coefficient is at
+        least 1/2, so the update is a convex combination (a maximum principle; the donor limiter never
+        acts, a cell's outflow being at most half its content), and every mode of the 7-point Laplacian,
+        whose amplification is 1 - c lambda with lambda <= 12, decays without changing sign. Both schemes
+        are first order in dt with errors of opposite sign; at these c the time error is below the O(h^2)
+        one (the Gaussian of docs/performance.md, "Run time against error"). A host decision from dt, so
+        a captured step keeps one scheme per dt."""
+        if self.air.cfg.diffusion_scheme == "implicit":
+            return True
+        return dt * diffusivity / self.air.cell_size**2 > EXPLICIT_DIFFUSION_LIMIT
+
     def diffuse(self, dt: float) -> None:
-        """Line 10: (I - dt kappa Lap) q* = q by PCG for each diffused scalar (into its ``stage``), then the
-        fluxes kappa dt grad q* of all of them applied face by face, donor-limited (one launch each)."""
+        """Line 10: each diffused scalar's q* (into its ``stage``): (I - dt kappa Lap) q* = q by PCG, or
+        q* = q where forward Euler is stable and monotone (``solves``); then the fluxes kappa dt grad q*
+        of all of them applied face by face, donor-limited (one launch each)."""
         if self.diffused_array is None:
             return
         air = self.air
         h2 = air.cell_size**2
         for t in self.diffused:
             wp.copy(t.stage, t.q)
-            air.diffusion_solver.solve(
-                t.stage,
-                t.q,
-                air.cell_flag,
-                air.open_count,
-                c0=1.0,
-                c1=dt * float(t.diffusivity) / h2,
-                dirichlet=False,
-                tol=air.cfg.diffusion_tolerance,
-                max_iterations=air.cfg.diffusion_max_iterations,
-            )
+            if self.solves(dt, float(t.diffusivity)):
+                air.diffusion_solver.solve(
+                    t.stage,
+                    t.q,
+                    air.cell_flag,
+                    air.open_count,
+                    c0=1.0,
+                    c1=dt * float(t.diffusivity) / h2,
+                    dirichlet=False,
+                    tol=air.cfg.diffusion_tolerance,
+                    max_iterations=air.cfg.diffusion_max_iterations,
+                )
         L = air.launcher
         nx, ny, nz = air.shape
         S = len(self.diffused)
@@ -287,3 +307,10 @@ class ScalarAdvection:
         read, for diagnostics only."""
         c = self.courant.numpy()
         return int(self.substep.numpy()[1]), float(c[1]), float(c[2])
+
+    def diffusion_iterations(self, dt: float) -> int:
+        """PCG iterations of the last diffusion solve of a step at dt, 0 when no scalar solved at that dt (the
+        solver's count is then an older step's): a host read, for diagnostics only."""
+        if not any(self.solves(dt, float(t.diffusivity)) for t in self.diffused):
+            return 0
+        return self.air.diffusion_solver.last()[0]

@@ -48,7 +48,10 @@ class AirDiagnosticsMixin:
         "relative_humidity_max": {"units": "1", "long_name": "largest relative humidity of an air cell"},
         "pcg_iterations": {"units": "1", "long_name": "pressure PCG iterations of the last step"},
         "pcg_residual": {"units": "1", "long_name": "pressure PCG final ||r|| / ||b|| of the last step"},
-        "diffusion_iterations": {"units": "1", "long_name": "PCG iterations of the last diffusion solve"},
+        "diffusion_iterations": {
+            "units": "1",
+            "long_name": "PCG iterations of the last diffusion solve (0: forward Euler, no solve)",
+        },
         "max_divergence": {
             "units": "1",
             "long_name": "max over air cells of |div u| dt after projection (volume fraction "
@@ -103,7 +106,7 @@ class AirDiagnosticsMixin:
         speed = np.linalg.norm(centred, axis=-1)
         rh = self._relative_humidity(a)
         it, res = self.pressure_solver.last()
-        dit, _ = self.diffusion_solver.last()
+        dit = self.advection.diffusion_iterations(self.last_dt)
         nsub, courant, fraction = self.advection.last()
         any_air = bool(air.any())
         return {

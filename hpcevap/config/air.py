@@ -118,6 +118,10 @@ class AirConfig(Section):
     """Red-black Gauss-Seidel sweeps before and after the coarse correction on each level. Two: the PCG then
     needs 7 iterations where one sweep needed 12 (SCA Logo Tex at 64^3, the mirror's thin gap), 6 for 9
     (Drop), for fewer level-0 passes and launches in all (docs/performance.md)."""
+    diffusion_scheme: Literal["auto", "implicit"] = "auto"
+    """auto: a scalar whose dt D / h^2 is at most 1/12 diffuses by forward Euler (the Fick fluxes of the cells
+    themselves, no solve: every coefficient of the update positive and every mode decaying), a larger one by
+    backward Euler (a PCG solve); implicit: always backward Euler (air/advection.py, ``diffuse``)."""
     diffusion_tolerance: PositiveFloat = 1.0e-10
     """Implicit diffusion solves: relative residual (well below the O(h^2) discretisation error)."""
     diffusion_max_iterations: PositiveInt = 100
