@@ -24,9 +24,10 @@ class Bounds:
     """[lo, hi] of temperature and vapour density over the initial air and every inflow (nozzles, ambient
     air entering at open faces). advection.py: each limited stage at nu <= cfl is a convex combination of
     neighbours for a divergence-free field; a leftover divergence d widens the range by a factor
-    1 + dt |d| per step, so after steps with sum dt |d| = D the range is [lo e^-D, hi e^D]. Diffusion is a
-    backward-Euler M-matrix solve (its own maximum principle) stopped at ||r|| <= tol ||b||: with A's least
-    eigenvalue >= 1 its error is at most tol sqrt(n) max|b| per step. Temperatures are stored in float32:
+    1 + dt |d| per step, so after steps with sum dt |d| = D the range is [lo e^-D, hi e^D]. Diffusion is
+    forward Euler at dt D / h^2 <= 1/12 (a convex combination) or a backward-Euler M-matrix solve (its own
+    maximum principle) stopped at ||r|| <= tol ||b||: with A's least eigenvalue >= 1 its error is at most
+    tol sqrt(n) max|b| per step. Temperatures are stored in float32:
     one ulp more."""
 
     def __init__(self, air: AirSystem) -> None:
