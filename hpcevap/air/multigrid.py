@@ -58,7 +58,7 @@ import numpy as np
 import warp as wp
 
 from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, clear_flag, flags_changed, is_air, padded_cell, shifted
-from hpcevap.air.pcg import SevenPointOperator, set_operator
+from hpcevap.air.pcg import SevenPointOperator, red_from_zero, set_operator
 from hpcevap.launch import BLOCK, KernelLauncher, padded
 
 
@@ -504,10 +504,7 @@ def restrict_cell(
                         s += txy * tz[c] * res[i, j, k]
     rc = wp.float64(0.125) * s
     coarse_r[I, J, K] = rc
-    v = wp.float64(0.0)
-    if (I + J + K) % 2 == 0 and d > wp.float64(0.0):
-        v = rc / d
-    coarse_z[I, J, K] = v
+    coarse_z[I, J, K] = red_from_zero(rc, d, I, J, K)
 
 
 @wp.kernel
@@ -835,9 +832,12 @@ class Multigrid:
         slot: int,
         set_direction: int,
         p: wp.array,
+        first_done: bool = False,
     ) -> None:
         """z = V-cycle(r) after ``prepare``, then scalars[slot] += r.z (and p = z with ``set_direction``), as
-        the PCG needs them; every kernel idles once state[0] (the PCG's DONE) is set."""
+        the PCG needs them; every kernel idles once state[0] (the PCG's DONE) is set. ``first_done``: z holds
+        the cycle's first pass already, the red half sweep of level 0 from z = 0 (``pcg.red_from_zero``,
+        done by the PCG kernel that wrote r)."""
         L = self.launcher
         ph = self.phase
         self.r[0], self.z[0] = r, z
@@ -854,14 +854,14 @@ class Multigrid:
         top = last if self.fused_from is None else self.fused_from  # the levels below run in one launch
         for lv in range(top):  # down: pre-smooth red then black, restrict the residual (red cells only)
             for s in range(self.sweeps):
-                if lv == 0 or s > 0:  # a coarse level's first red half sweep is the restriction's
+                if s > 0 or (lv == 0 and not first_done):  # else the restriction's or the caller's
                     sweep(lv, 0, int(s == 0))
                 sweep(lv, 1, 0)
             inputs = [0, self.r[lv], zr[lv], *operator(lv), self.res[lv], state]
             L.launch(ph, residual, self.pairs[lv], inputs)
             inputs = [0, self.res[lv], d[lv + 1], self.r[lv + 1], zr[lv + 1], state]
             L.launch(ph, restrict_residual, self.shapes[lv + 1], inputs)
-        if last == 0:  # a single level: the coarsest smoothing is the whole V-cycle, from z = 0
+        if last == 0 and not first_done:  # a single level: its smoothing is the whole V-cycle, from z = 0
             sweep(0, 0, 1)
         if self.fused_from is not None:
             n = self.fused_threads

@@ -34,6 +34,13 @@ BETA = 7
 # slots of PCG.state (int32)
 DONE = 0
 ITERATIONS = 1
+# what the CG kernels that write r also write into z (``pcg_start``, ``pcg_update``)
+Z_NONE = 0
+Z_JACOBI = 1
+"""z = D^-1 r, and r.z: the Jacobi preconditioner, fused."""
+Z_RED_FROM_ZERO = 2
+"""z = the multigrid V-cycle's first pass, the red half sweep from z = 0 on level 0 (``red_from_zero``): a
+function of the cell's own r, so the kernel that writes r does it and the V-cycle starts at its next pass."""
 
 
 @wp.struct
@@ -82,6 +89,16 @@ def op_apply(x: wp.array3d(dtype=wp.float64), op: SevenPointOperator, c: wp.vec3
 
 
 @wp.func
+def red_from_zero(r_i: wp.float64, d: wp.float64, i: int, j: int, k: int) -> wp.float64:
+    """One cell of a Gauss-Seidel red half sweep from z = 0 with diagonal d (multigrid.py): r / d on the red
+    ((i + j + k) even) unknowns (d > 0), 0 on every other cell."""
+    v = wp.float64(0.0)
+    if (i + j + k) % 2 == 0 and d > wp.float64(0.0):
+        v = r_i / d
+    return v
+
+
+@wp.func
 def op_diag(op: SevenPointOperator, c: wp.vec3i) -> wp.float64:
     n = 0
     for axis in range(3):
@@ -110,23 +127,26 @@ def pcg_start(
     x: wp.array3d(dtype=wp.float64),
     b: wp.array3d(dtype=wp.float64),
     op: SevenPointOperator,
-    jacobi: int,
+    z_mode: int,
+    mg_diag: wp.array3d(dtype=wp.float64),
     r: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
     p: wp.array3d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
 ):
-    """r = b - A x; rr, bb summed per block; with ``jacobi`` also z = D^-1 r, p = z and rz (otherwise the
-    preconditioner follows: it adds rz and sets p). Non-air cells are not unknowns."""
+    """r = b - A x; rr, bb summed per block; with ``Z_JACOBI`` also z = D^-1 r, p = z and rz, with
+    ``Z_RED_FROM_ZERO`` z = the V-cycle's first red half sweep (diagonal ``mg_diag``; the rest of the
+    V-cycle follows, adds rz and sets p). Non-air cells are not unknowns."""
     c = padded_cell(wp.tid(), x.shape[0], x.shape[1], x.shape[2])
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
     bb = wp.float64(0.0)
     if c[0] >= 0:
+        ri = wp.float64(0.0)
         if op.cell_flag[c[0], c[1], c[2]] == AIR:
             ri = b[c[0], c[1], c[2]] - op_apply(x, op, c)
             r[c[0], c[1], c[2]] = ri
-            if jacobi != 0:
+            if z_mode == Z_JACOBI:
                 zi = ri / op_diag(op, c)
                 z[c[0], c[1], c[2]] = zi
                 p[c[0], c[1], c[2]] = zi
@@ -137,6 +157,8 @@ def pcg_start(
             r[c[0], c[1], c[2]] = wp.float64(0.0)
             z[c[0], c[1], c[2]] = wp.float64(0.0)
             p[c[0], c[1], c[2]] = wp.float64(0.0)
+        if z_mode == Z_RED_FROM_ZERO:
+            z[c[0], c[1], c[2]] = red_from_zero(ri, mg_diag[c[0], c[1], c[2]], c[0], c[1], c[2])
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(RZ,))
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=(RR,))
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(bb)), offset=(BB,))
@@ -205,12 +227,14 @@ def pcg_update(
     q: wp.array3d(dtype=wp.float64),
     x: wp.array3d(dtype=wp.float64),
     r: wp.array3d(dtype=wp.float64),
-    jacobi: int,
+    z_mode: int,
+    mg_diag: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """alpha = rz / pAp; x += alpha p; r -= alpha q; sums rr; with ``jacobi`` also z = D^-1 r and rz_new."""
+    """alpha = rz / pAp; x += alpha p; r -= alpha q; sums rr; with ``Z_JACOBI`` also z = D^-1 r and rz_new,
+    with ``Z_RED_FROM_ZERO`` z = the V-cycle's first red half sweep (as ``pcg_start``)."""
     if state[DONE] != 0:
         return
     c = padded_cell(wp.tid(), p.shape[0], p.shape[1], p.shape[2])
@@ -225,11 +249,14 @@ def pcg_update(
             x[c[0], c[1], c[2]] = x[c[0], c[1], c[2]] + alpha * p[c[0], c[1], c[2]]
             ri = r[c[0], c[1], c[2]] - alpha * q[c[0], c[1], c[2]]
             r[c[0], c[1], c[2]] = ri
-            if jacobi != 0:
+            if z_mode == Z_JACOBI:
                 zi = ri / op_diag(op, c)
                 z[c[0], c[1], c[2]] = zi
                 rz = ri * zi
             rr = ri * ri
+        if z_mode == Z_RED_FROM_ZERO:
+            ri = r[c[0], c[1], c[2]]
+            z[c[0], c[1], c[2]] = red_from_zero(ri, mg_diag[c[0], c[1], c[2]], c[0], c[1], c[2])
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(RZ_NEW,))
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=(RR,))
 
@@ -298,12 +325,14 @@ class PCG:
         L = self.launcher
         op = set_operator(self.op, cell_flag, open_count, c0, c1, dirichlet)
         mg = self.preconditioner
-        jacobi = int(mg is None)
+        z_mode = Z_JACOBI if mg is None else Z_RED_FROM_ZERO
+        mg_diag = self.z if mg is None else mg.diag[0]  # read only with Z_RED_FROM_ZERO
 
         def precondition(slot: int, start: int) -> None:
-            """z = M^-1 r and r.z into scalars[slot] (and p = z at the start)."""
+            """z = M^-1 r and r.z into scalars[slot] (and p = z at the start), after the kernel that wrote r
+            did the V-cycle's first half sweep."""
             if mg is not None:
-                mg.apply(self.r, self.z, self.state, self.scalars, slot, start, self.p)
+                mg.apply(self.r, self.z, self.state, self.scalars, slot, start, self.p, first_done=True)
 
         L.launch(self.phase, pcg_reset, 1, [self.scalars, self.state, wp.float64(tol)])
         if mg is not None:
@@ -312,7 +341,7 @@ class PCG:
             self.phase,
             pcg_start,
             self.padded,
-            [x, b, op, jacobi, self.r, self.z, self.p, self.scalars],
+            [x, b, op, z_mode, mg_diag, self.r, self.z, self.p, self.scalars],
             block_dim=BLOCK,
         )
         L.launch(self.phase, pcg_check, 1, [self.scalars, self.state, self.not_done, max_iterations, 0])
@@ -330,7 +359,7 @@ class PCG:
                 self.phase,
                 pcg_update,
                 self.padded,
-                [op, self.p, self.q, x, self.r, jacobi, self.z, self.scalars, self.state],
+                [op, self.p, self.q, x, self.r, z_mode, mg_diag, self.z, self.scalars, self.state],
                 block_dim=BLOCK,
             )
             precondition(RZ_NEW, 0)

@@ -8,7 +8,7 @@ import pytest
 import warp as wp
 
 from hpcevap.air import multigrid as mg
-from hpcevap.air.pcg import SevenPointOperator, pcg_matvec, set_operator
+from hpcevap.air.pcg import SevenPointOperator, pcg_matvec, red_from_zero, set_operator
 from hpcevap.launch import BLOCK, KernelLauncher, padded
 from tests.air.helpers import make_air
 
@@ -269,3 +269,45 @@ def test_fused_coarse_levels_give_the_launched_vcycle_to_the_bit(device: str) ->
             assert out[0][1] == out[1][1]  # r.z
             for a, b in zip(out[0][2], out[1][2], strict=True):
                 assert np.array_equal(a, b)  # every level's z
+
+
+@wp.kernel
+def _red_from_zero_all(
+    r: wp.array3d(dtype=wp.float64), diag: wp.array3d(dtype=wp.float64), z: wp.array3d(dtype=wp.float64)
+):
+    i, j, k = wp.tid()
+    z[i, j, k] = red_from_zero(r[i, j, k], diag[i, j, k], i, j, k)
+
+
+@pytest.mark.parametrize("device", [d.alias for d in wp.get_devices()])
+def test_a_vcycle_entered_after_its_first_half_sweep_is_the_whole_vcycle(device: str) -> None:
+    """The PCG kernels that write r also write z = the V-cycle's first pass (``pcg.red_from_zero``, the red
+    half sweep of level 0 from z = 0), and the V-cycle then starts at its second (``first_done``): z, r.z
+    and p to the bit against the V-cycle from z = 0, for several levels and a single one, one and two
+    sweeps, random solids and an open face."""
+    for shape in ((12, 10, 8), (3, 3, 3), (24, 24, 8)):
+        for sweeps in (1, 2):
+            static = _flags(shape, 0.15)
+            grid = mg.Multigrid(
+                KernelLauncher(device), "test", _face_types(shape, True), static, sweeps=sweeps
+            )
+            flag = wp.array(static, dtype=wp.int32, device=device)
+            open_count = np.zeros(shape, dtype=np.int32)
+            open_count[-1] = 1
+            grid.prepare(flag, wp.array(open_count, dtype=wp.int32, device=device), 0.0, 1.0e4, True)
+            r = wp.array(
+                np.where(static == 0, RNG.standard_normal(shape), 0.0), dtype=wp.float64, device=device
+            )
+            out = []
+            for first_done in (False, True):
+                z, p = (wp.full(shape, 7.0, dtype=wp.float64, device=device) for _ in range(2))
+                if first_done:
+                    wp.launch(_red_from_zero_all, shape, [r, grid.diag[0], z], device=device)
+                scalars = wp.zeros(8, dtype=wp.float64, device=device)
+                state = wp.zeros(2, dtype=wp.int32, device=device)
+                grid.apply(r, z, state, scalars, 0, 1, p, first_done=first_done)
+                out.append((z.numpy(), scalars.numpy()[0], p.numpy()))
+            assert np.any(out[0][0] != 0.0)
+            assert np.array_equal(out[0][0], out[1][0]), (shape, sweeps)
+            assert out[0][1] == out[1][1]
+            assert np.array_equal(out[0][2], out[1][2])
