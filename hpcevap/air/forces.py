@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.air.grid import is_air, shifted
+from hpcevap.air.grid import face_exists, is_air, shifted
 
 
 @wp.kernel
@@ -126,18 +126,38 @@ def cell_forces(
     force[i, j, k] = f
 
 
-@wp.kernel
-def apply_face_force(
+@wp.func
+def forced_face(
     axis: int,
+    f: wp.vec3i,
     face_vel: wp.array3d(dtype=float),
     cell_flag: wp.array3d(dtype=wp.int32),
     force: wp.array3d(dtype=wp.vec3),
     dt: float,
 ):
     """u += dt (f_lo + f_hi) / 2 on faces between two air cells (boundary faces are set by the BCs)."""
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+    i, j, k = f[0], f[1], f[2]
     lo = shifted(f, axis, -1)
     if is_air(cell_flag, lo) and is_air(cell_flag, f):
         a = 0.5 * (force[lo[0], lo[1], lo[2]][axis] + force[i, j, k][axis])
         face_vel[i, j, k] = face_vel[i, j, k] + dt * a
+
+
+@wp.kernel
+def apply_face_force(
+    u: wp.array3d(dtype=float),
+    v: wp.array3d(dtype=float),
+    w: wp.array3d(dtype=float),
+    cell_flag: wp.array3d(dtype=wp.int32),
+    force: wp.array3d(dtype=wp.vec3),
+    dt: float,
+):
+    """``forced_face`` on the faces of all three axes, over (nx + 1, ny + 1, nz + 1)."""
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    if face_exists(0, f, cell_flag):
+        forced_face(0, f, u, cell_flag, force, dt)
+    if face_exists(1, f, cell_flag):
+        forced_face(1, f, v, cell_flag, force, dt)
+    if face_exists(2, f, cell_flag):
+        forced_face(2, f, w, cell_flag, force, dt)

@@ -108,6 +108,17 @@ def shifted(c: wp.vec3i, axis: int, d: int) -> wp.vec3i:
 
 
 @wp.func
+def face_exists(axis: int, f: wp.vec3i, cell_flag: wp.array3d(dtype=wp.int32)) -> bool:
+    """Face index f (of a launch over (nx + 1, ny + 1, nz + 1)) is a face of the axis: below n + 1 along it,
+    below n across it."""
+    ok = True
+    for a in range(3):
+        if a != axis and f[a] >= cell_flag.shape[a]:
+            ok = False
+    return ok
+
+
+@wp.func
 def is_air(cell_flag: wp.array3d(dtype=wp.int32), c: wp.vec3i) -> bool:
     """True when c lies inside the grid and is an air cell."""
     if c[0] < 0 or c[1] < 0 or c[2] < 0:

@@ -121,6 +121,8 @@ class AirSystem(AirDiagnosticsMixin, System):
 
         # Scratch, allocated once.
         self.faces = (self.face_u, self.face_v, self.face_w)
+        self.corners = tuple(n + 1 for n in geom.shape)
+        """Launch size of the kernels that do the faces of all three axes (``grid.face_exists``)."""
         self.faces_old = tuple(wp.zeros(s, dtype=wp.float32, device=dev) for s in fs)
         self.flux = tuple(wp.zeros(s, dtype=wp.float64, device=dev) for s in fs)
         self.donor = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
@@ -172,13 +174,8 @@ class AirSystem(AirDiagnosticsMixin, System):
         )
 
     def _boundary(self, phase: str) -> None:
-        for axis in range(3):
-            self.launcher.launch(
-                phase,
-                K.enforce_velocity_bc,
-                self.faces[axis].shape,
-                [axis, self.faces[axis], self.face_type[axis], self.cell_flag, self.nozzle_velocity],
-            )
+        inputs = [*self.faces, *self.face_type, self.cell_flag, self.nozzle_velocity]
+        self.launcher.launch(phase, K.enforce_velocity_bc, self.corners, inputs)
 
     def _forces(self, dt: float) -> None:
         L = self.launcher
@@ -212,25 +209,15 @@ class AirSystem(AirDiagnosticsMixin, System):
                 self.force,
             ],
         )
-        for axis in range(3):
-            L.launch(
-                "air.forces",
-                K.apply_face_force,
-                self.faces[axis].shape,
-                [axis, self.faces[axis], self.cell_flag, self.force, dt],
-            )
+        inputs = [*self.faces, self.cell_flag, self.force, dt]
+        L.launch("air.forces", K.apply_face_force, self.corners, inputs)
         self._boundary("air.forces")
 
     def _advect_velocity(self, dt: float) -> None:
         for src, dst in zip(self.faces_old, self.faces, strict=True):
             wp.copy(src, dst)
-        for axis in range(3):
-            self.launcher.launch(
-                "air.advect_velocity",
-                K.advect_velocity,
-                self.faces[axis].shape,
-                [axis, *self.faces_old, self.grid_origin, self.cell_size, dt, self.faces[axis]],
-            )
+        inputs = [*self.faces_old, self.cell_flag, self.grid_origin, self.cell_size, dt, *self.faces]
+        self.launcher.launch("air.advect_velocity", K.advect_velocity, self.corners, inputs)
         self._boundary("air.advect_velocity")
 
     def _project(self, dt: float) -> None:
@@ -251,13 +238,8 @@ class AirSystem(AirDiagnosticsMixin, System):
             max_iterations=self.cfg.pcg_max_iterations,
         )
         scale = dt / (self.air_density * self.cell_size)
-        for axis in range(3):
-            L.launch(
-                "air.project",
-                K.project_faces,
-                self.faces[axis].shape,
-                [axis, self.faces[axis], self.face_type[axis], self.cell_flag, self.pressure, scale],
-            )
+        inputs = [*self.faces, *self.face_type, self.cell_flag, self.pressure, scale]
+        L.launch("air.project", K.project_faces, self.corners, inputs)
 
     def step(self, dt: float) -> None:
         """Advance the air by dt [s] (kernel launches only; see the module docstring for the order)."""

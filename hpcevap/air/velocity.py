@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.air.grid import FACE_INTERIOR, FACE_NOZZLE, FACE_OPEN, FACE_WALL, is_air, shifted
+from hpcevap.air.grid import FACE_INTERIOR, FACE_NOZZLE, FACE_OPEN, FACE_WALL, face_exists, is_air, shifted
 from hpcevap.air.sampling import sample_staggered, sample_velocity
 
 
-@wp.kernel
-def enforce_velocity_bc(
+@wp.func
+def face_bc(
     axis: int,
+    f: wp.vec3i,
     face_vel: wp.array3d(dtype=float),
     face_type: wp.array3d(dtype=wp.int32),
     cell_flag: wp.array3d(dtype=wp.int32),
@@ -25,8 +26,7 @@ def enforce_velocity_bc(
 ):
     """No flow through walls and into solid/liquid cells (static rigids, and liquid as a boundary, §4.2);
     nozzle faces get their prescribed normal velocity (signed along +axis)."""
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+    i, j, k = f[0], f[1], f[2]
     t = face_type[i, j, k]
     lo = shifted(f, axis, -1)
     if t == FACE_WALL:
@@ -45,32 +45,74 @@ def enforce_velocity_bc(
 
 
 @wp.kernel
-def advect_velocity(
+def enforce_velocity_bc(
+    u: wp.array3d(dtype=float),
+    v: wp.array3d(dtype=float),
+    w: wp.array3d(dtype=float),
+    type_u: wp.array3d(dtype=wp.int32),
+    type_v: wp.array3d(dtype=wp.int32),
+    type_w: wp.array3d(dtype=wp.int32),
+    cell_flag: wp.array3d(dtype=wp.int32),
+    nozzle_velocity: wp.array(dtype=float),
+):
+    """``face_bc`` on the faces of all three axes, over (nx + 1, ny + 1, nz + 1)."""
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    if face_exists(0, f, cell_flag):
+        face_bc(0, f, u, type_u, cell_flag, nozzle_velocity)
+    if face_exists(1, f, cell_flag):
+        face_bc(1, f, v, type_v, cell_flag, nozzle_velocity)
+    if face_exists(2, f, cell_flag):
+        face_bc(2, f, w, type_w, cell_flag, nozzle_velocity)
+
+
+@wp.func
+def advected_face(
     axis: int,
+    f: wp.vec3i,
     u0: wp.array3d(dtype=float),
     v0: wp.array3d(dtype=float),
     w0: wp.array3d(dtype=float),
+    src: wp.array3d(dtype=float),
     origin: wp.vec3,
     h: float,
     dt: float,
-    dst: wp.array3d(dtype=float),
-):
-    """Semi-Lagrangian: the face's velocity component is what the trilinear field held where the flow came
-    from, found by an RK2 (midpoint) backtrace of dt (Stam 1999; unconditionally stable)."""
-    i, j, k = wp.tid()
+) -> float:
+    """Semi-Lagrangian: the face's velocity component (of ``src``, the axis's old faces) is what the
+    trilinear field held where the flow came from, found by an RK2 (midpoint) backtrace of dt (Stam 1999;
+    unconditionally stable)."""
     offset = wp.vec3(0.5, 0.5, 0.5)
     offset[axis] = 0.0
-    x = origin + h * (wp.vec3(float(i), float(j), float(k)) + offset)
+    x = origin + h * (wp.vec3(float(f[0]), float(f[1]), float(f[2])) + offset)
     v1 = sample_velocity(u0, v0, w0, x, origin, h)
     xm = x - 0.5 * dt * v1
     v2 = sample_velocity(u0, v0, w0, xm, origin, h)
     xb = x - dt * v2
-    src = u0
-    if axis == 1:
-        src = v0
-    elif axis == 2:
-        src = w0
-    dst[i, j, k] = sample_staggered(src, xb, origin, h, offset)
+    return sample_staggered(src, xb, origin, h, offset)
+
+
+@wp.kernel
+def advect_velocity(
+    u0: wp.array3d(dtype=float),
+    v0: wp.array3d(dtype=float),
+    w0: wp.array3d(dtype=float),
+    cell_flag: wp.array3d(dtype=wp.int32),
+    origin: wp.vec3,
+    h: float,
+    dt: float,
+    u: wp.array3d(dtype=float),
+    v: wp.array3d(dtype=float),
+    w: wp.array3d(dtype=float),
+):
+    """``advected_face`` of the old faces into the faces of all three axes, over (nx + 1, ny + 1, nz + 1)."""
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    if face_exists(0, f, cell_flag):
+        u[i, j, k] = advected_face(0, f, u0, v0, w0, u0, origin, h, dt)
+    if face_exists(1, f, cell_flag):
+        v[i, j, k] = advected_face(1, f, u0, v0, w0, v0, origin, h, dt)
+    if face_exists(2, f, cell_flag):
+        w[i, j, k] = advected_face(2, f, u0, v0, w0, w0, origin, h, dt)
 
 
 @wp.func
@@ -103,9 +145,10 @@ def pressure_rhs(
         b[i, j, k] = wp.float64(0.0)
 
 
-@wp.kernel
-def project_faces(
+@wp.func
+def projected_face(
     axis: int,
+    f: wp.vec3i,
     face_vel: wp.array3d(dtype=float),
     face_type: wp.array3d(dtype=wp.int32),
     cell_flag: wp.array3d(dtype=wp.int32),
@@ -113,8 +156,7 @@ def project_faces(
     scale: wp.float64,
 ):
     """u -= (dt / (rho h)) (p_hi - p_lo) on faces open to flow; ghost p = 0 beyond an open face."""
-    i, j, k = wp.tid()
-    f = wp.vec3i(i, j, k)
+    i, j, k = f[0], f[1], f[2]
     lo = shifted(f, axis, -1)
     t = face_type[i, j, k]
     lo_air = is_air(cell_flag, lo)
@@ -129,6 +171,29 @@ def project_faces(
         elif lo_air:
             dp = -pressure[lo[0], lo[1], lo[2]]
     face_vel[i, j, k] = face_vel[i, j, k] - float(scale * dp)
+
+
+@wp.kernel
+def project_faces(
+    u: wp.array3d(dtype=float),
+    v: wp.array3d(dtype=float),
+    w: wp.array3d(dtype=float),
+    type_u: wp.array3d(dtype=wp.int32),
+    type_v: wp.array3d(dtype=wp.int32),
+    type_w: wp.array3d(dtype=wp.int32),
+    cell_flag: wp.array3d(dtype=wp.int32),
+    pressure: wp.array3d(dtype=wp.float64),
+    scale: wp.float64,
+):
+    """``projected_face`` on the faces of all three axes, over (nx + 1, ny + 1, nz + 1)."""
+    i, j, k = wp.tid()
+    f = wp.vec3i(i, j, k)
+    if face_exists(0, f, cell_flag):
+        projected_face(0, f, u, type_u, cell_flag, pressure, scale)
+    if face_exists(1, f, cell_flag):
+        projected_face(1, f, v, type_v, cell_flag, pressure, scale)
+    if face_exists(2, f, cell_flag):
+        projected_face(2, f, w, type_w, cell_flag, pressure, scale)
 
 
 @wp.kernel
