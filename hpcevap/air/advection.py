@@ -209,9 +209,12 @@ class ScalarAdvection:
             return
         air = self.air
         h2 = air.cell_size**2
-        for t in self.diffused:
-            wp.copy(t.stage, t.q)
-            if self.solves(dt, float(t.diffusivity)):
+        solving = [self.solves(dt, float(t.diffusivity)) for t in self.diffused]
+        source = int(any(solving))  # the fluxes read q* from stage (1) or, none solving, the cells (0)
+        for t, solve in zip(self.diffused, solving, strict=True):
+            if source:
+                wp.copy(t.stage, t.q)  # the solve's warm start, or a forward-Euler scalar's q* = q
+            if solve:
                 air.diffusion_solver.solve(
                     t.stage,
                     t.q,
@@ -228,7 +231,8 @@ class ScalarAdvection:
         S = len(self.diffused)
         sc = self.diffused_array
         ph = "air.diffuse"
-        L.launch(ph, diffusive_fluxes, (S, nx + 1, ny + 1, nz + 1), [air.cell_flag, sc, wp.float64(dt), h2])
+        inputs = [air.cell_flag, sc, source, wp.float64(dt), h2]
+        L.launch(ph, diffusive_fluxes, (S, nx + 1, ny + 1, nz + 1), inputs)
         L.launch(ph, donor_scales, (S, nx, ny, nz), [sc, 0, self.always])
         L.launch(ph, add_limited_fluxes, (S, nx, ny, nz), [sc])
 

@@ -35,7 +35,6 @@ BETA = 7
 DONE = 0
 ITERATIONS = 1
 # what the CG kernels that write r also write into z (``pcg_start``, ``pcg_update``)
-Z_NONE = 0
 Z_JACOBI = 1
 """z = D^-1 r, and r.z: the Jacobi preconditioner, fused."""
 Z_RED_FROM_ZERO = 2

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from hpcevap.air.grid import AIR, FACE_INTERIOR, FACE_NOZZLE, FACE_OPEN, is_air, shifted
+from hpcevap.air.grid import AIR, FACE_INTERIOR, FACE_NOZZLE, FACE_OPEN, face_exists, is_air, shifted
 
 
 @wp.func
@@ -168,20 +168,17 @@ def advective_fluxes(
     q = stage_source(t, stage)
     ambient = t.ambient
     f = wp.vec3i(i, j, k)
-    nx = cell_flag.shape[0]
-    ny = cell_flag.shape[1]
-    nz = cell_flag.shape[2]
-    if j < ny and k < nz:
+    if face_exists(0, f, cell_flag):
         u = wp.float64(face_u[i, j, k])
         ft = type_u[i, j, k]
         a = advective_face_flux(0, f, u, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
         t.flux_u[i, j, k] = a
-    if i < nx and k < nz:
+    if face_exists(1, f, cell_flag):
         v = wp.float64(face_v[i, j, k])
         ft = type_v[i, j, k]
         b = advective_face_flux(1, f, v, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
         t.flux_v[i, j, k] = b
-    if i < nx and j < ny:
+    if face_exists(2, f, cell_flag):
         w = wp.float64(face_w[i, j, k])
         ft = type_w[i, j, k]
         c = advective_face_flux(2, f, w, ft, cell_flag, q, t.nozzle, ambient, inv_volume, area_dt)
@@ -209,25 +206,25 @@ def fick_flux(
 def diffusive_fluxes(
     cell_flag: wp.array3d(dtype=wp.int32),
     scalars: wp.array(dtype=Transported),
+    stage: int,
     dt: wp.float64,
     h2: wp.float64,
 ):
-    """Fick's law on each scalar's backward-Euler solution q* (in ``stage``): flux = (dt kappa / h^2) (q*_lo -
-    q*_hi) between two air cells; zero through every domain face and into solid and liquid cells (their
-    exchange is phase 3). Over (scalars, nx + 1, ny + 1, nz + 1), the faces of all three axes."""
+    """Fick's law on each scalar's q* (``stage_source``: the cells themselves for forward Euler, 0, or the
+    backward-Euler solution in ``stage``, 1): flux = (dt kappa / h^2) (q*_lo - q*_hi) between two air cells;
+    zero through every domain face and into solid and liquid cells (their exchange is phase 3). Over
+    (scalars, nx + 1, ny + 1, nz + 1), the faces of all three axes."""
     s, i, j, k = wp.tid()
     t = scalars[s]
+    q = stage_source(t, stage)
     c = dt * t.diffusivity / h2
     f = wp.vec3i(i, j, k)
-    nx = cell_flag.shape[0]
-    ny = cell_flag.shape[1]
-    nz = cell_flag.shape[2]
-    if j < ny and k < nz:
-        t.flux_u[i, j, k] = fick_flux(0, f, t.stage, cell_flag, c)
-    if i < nx and k < nz:
-        t.flux_v[i, j, k] = fick_flux(1, f, t.stage, cell_flag, c)
-    if i < nx and j < ny:
-        t.flux_w[i, j, k] = fick_flux(2, f, t.stage, cell_flag, c)
+    if face_exists(0, f, cell_flag):
+        t.flux_u[i, j, k] = fick_flux(0, f, q, cell_flag, c)
+    if face_exists(1, f, cell_flag):
+        t.flux_v[i, j, k] = fick_flux(1, f, q, cell_flag, c)
+    if face_exists(2, f, cell_flag):
+        t.flux_w[i, j, k] = fick_flux(2, f, q, cell_flag, c)
 
 
 @wp.func

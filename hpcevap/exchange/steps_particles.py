@@ -85,6 +85,15 @@ def particle_adjustment(x: Any) -> None:
         hashgrid.build(x.grid, q.particle_x, float(q.support_radius))
     inv = wp.float64(1.0 / q.base_mass)
     radius = c.adjust_radius_factor * float(q.support_radius)
+    # what a merge or a donation changes (adjust.apply_pairs, adjust.apply_donations)
+    moved = [
+        q.particle_x,
+        q.particle_v,
+        q.particle_mass,
+        q.particle_temperature,
+        q.particle_active,
+        q.particle_area,
+    ]
     L.launch(ph, adjust.reset_mass_extremes, 1, [x.mass_extremes])
     L.launch(
         ph, adjust.mass_extremes, padded(q.capacity), [q.particle_mass, q.particle_active, x.mass_extremes]
@@ -118,12 +127,7 @@ def particle_adjustment(x: Any) -> None:
             inv,
             wp.float64(c.redistribute_min_difference),
             int(c.redistribute),
-            q.particle_x,
-            q.particle_v,
-            q.particle_mass,
-            q.particle_temperature,
-            q.particle_active,
-            q.particle_area,
+            *moved,
             x.particles_merged,
         ],
     )
@@ -176,12 +180,7 @@ def particle_adjustment(x: Any) -> None:
                 [
                     x.donation,
                     x.donated,
-                    q.particle_x,
-                    q.particle_v,
-                    q.particle_mass,
-                    q.particle_temperature,
-                    q.particle_active,
-                    q.particle_area,
+                    *moved,
                     x.particles_merged,
                 ],
             )
