@@ -245,17 +245,25 @@ def time_scene(
     wp.synchronize_device(dev)
     warmup_s = time.perf_counter() - t0
 
+    # With ``air.update_dt_s`` the air advances once every `cycle` steps: the timing starts where a cycle
+    # does and takes whole cycles, a step's time being its cycle's mean (the median of these).
+    air = model.air
+    cycle = air.cycle.steps_per_update(step_dt) if air is not None else 1
+    while air is not None and air.cycle.pending:
+        solver.step(step_dt)
     per_step, iterations = [], []
-    for _ in range(steps):
+    for _ in range(cycle * math.ceil(steps / cycle)):
         t = time.perf_counter()
         solver.step(step_dt)
         wp.synchronize_device(dev)
         per_step.append(time.perf_counter() - t)
         iterations.append(_iterations(model))
+    per_step = [sum(per_step[i : i + cycle]) / cycle for i in range(0, len(per_step), cycle)]
+    plans = [solver.plan(step_dt) for _ in range(cycle)]  # one whole cycle, ending where it began
 
-    def step_systems(dt: float) -> None:  # SolverCoupled's step without its graph
-        for system in model.systems:
-            system.step(dt)
+    def step_systems() -> None:  # one cycle of SolverCoupled's steps without its graph
+        for advances in plans:
+            solver.run_planned(advances)
 
     clock = PhaseClock(dev)
     model.launcher.on_launch = clock
@@ -267,7 +275,7 @@ def time_scene(
         try:
             with wp.ScopedCapture(device=dev) as capture:
                 clock.start()
-                step_systems(step_dt)
+                step_systems()
                 clock.stop()
             graph = capture.graph
         except Exception as exc:  # noqa: BLE001 - any failure of the timed capture: steps without a graph
@@ -280,19 +288,20 @@ def time_scene(
             wp.capture_launch(graph)
         else:
             clock.start()
-            step_systems(step_dt)
+            step_systems()
             clock.stop()
         for column, ms in clock.columns_ms().items():
-            columns.setdefault(column, []).append(ms)
-        phased_totals.append(clock.total_ms())
+            columns.setdefault(column, []).append(ms / cycle)
+        phased_totals.append(clock.total_ms() / cycle)
     model.launcher.on_launch = None
 
     before = sum(model.launcher.counts.values())
-    step_systems(step_dt)  # no graph: every launch of every loop iteration is counted
+    step_systems()  # no graph: every launch of every loop iteration is counted
     wp.synchronize_device(dev)
     launches = sum(model.launcher.counts.values()) - before
+    launches = launches / cycle if cycle > 1 else launches
 
-    kernels = _profile(solver, step_dt, profile) if profile > 0 and clock.cuda else None
+    kernels = _profile(solver, step_dt, profile * cycle) if profile > 0 and clock.cuda else None
 
     name = cfg.name
     paper = PAPER_TABLE_1.get(name)
@@ -309,8 +318,9 @@ def time_scene(
         "setup_s": setup_s,
         "warmup_steps": warmup,
         "warmup_s": warmup_s,
-        "steps": steps,
+        "steps": len(per_step) * cycle,
         "dt_s": step_dt,
+        "air_steps_per_update": cycle,
         "step_ms_median": median_ms,
         "step_ms_min": 1e3 * min(per_step),
         "step_ms_max": 1e3 * max(per_step),

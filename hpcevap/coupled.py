@@ -16,14 +16,14 @@ from hpcevap import hashgrid
 from hpcevap.model import Model
 
 MAX_GRAPHS = 16
-"""Captured step graphs kept (one per dt value)."""
+"""Captured step graphs kept (one per dt value and what each system advances by in it)."""
 
 
 class SolverCoupled:
     def __init__(self, model: Model, *, use_graph: bool | None = None) -> None:
         self.model = model
         self._use_graph = use_graph
-        self._graphs: dict[float, object] = {}
+        self._graphs: dict[tuple[float, ...], object] = {}
         self._step_grids: list[hashgrid.StepGrid] = []
 
     @property
@@ -38,15 +38,26 @@ class SolverCoupled:
     def use_graph(self, value: bool) -> None:
         self._use_graph = value
 
-    def _step_systems(self, dt: float) -> None:
-        for system in self.model.systems:
-            system.step(dt)
+    def plan(self, dt: float) -> tuple[float, ...]:
+        """What each system advances by in the coupled step of ``dt`` about to run (``System.advance_by``;
+        the air may sit a step out, ``air/update_cycle.py``), the systems' host state moved on by the step."""
+        return tuple(system.advance_by(dt) for system in self.model.systems)
+
+    def run_planned(self, advances: tuple[float, ...]) -> None:
+        """The launches of one planned step, without a graph."""
+        for system, dt in zip(self.model.systems, advances, strict=True):
+            if dt > 0.0:
+                system.step(dt)
+            else:
+                system.hold()
 
     def step(self, dt: float) -> None:
+        # A graph per plan, so that a replay runs what step()'s Python would have chosen.
+        advances = self.plan(dt)
         if not self.use_graph:
-            self._step_systems(dt)
+            self.run_planned(advances)
             return
-        graph = self._graphs.get(dt)
+        graph = self._graphs.get(advances)
         if graph is None:
             if len(self._graphs) >= MAX_GRAPHS:  # an unquantised dt sequence: keep memory bounded
                 self._graphs.pop(next(iter(self._graphs)))
@@ -58,11 +69,12 @@ class SolverCoupled:
                 hashgrid.register(g)
                 hashgrid.restore(g)  # so that the build inside the capture need not wait for the device
             with wp.ScopedCapture(device=self.model.launcher.device) as capture:
-                self._step_systems(dt)
-            graph = self._graphs[dt] = capture.graph
+                self.run_planned(advances)
+            graph = self._graphs[advances] = capture.graph
         else:
             for g in self._step_grids:
                 hashgrid.restore(g)
-            for system in self.model.systems:  # what step()'s Python would have set
-                system.last_dt = dt
+            for system, advanced in zip(self.model.systems, advances, strict=True):
+                if advanced > 0.0:  # what step()'s Python would have set
+                    system.last_dt = advanced
         wp.capture_launch(graph)

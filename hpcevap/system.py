@@ -46,6 +46,16 @@ class System(ABC):
     def step(self, dt: float) -> None:
         """Advance by ``dt`` seconds: kernel launches only."""
 
+    def advance_by(self, dt: float) -> float:
+        """The time [s] this system advances in the coupled step of ``dt`` about to run, called once before
+        it (host state may move on): ``dt``, or 0.0 where the system sits the step out (``hold`` then runs
+        instead of ``step``); the air's multi-rate cycle (``air/update_cycle.py``) is the one that does."""
+        return dt
+
+    def hold(self) -> None:
+        """Kernel launches of a step the system sits out: what other systems read of it kept current."""
+        return None  # noqa: B027 - a hook: most systems never sit a step out
+
     def step_hash_grids(self) -> list[StepGrid]:
         """The hash grids ``step`` rebuilds (``hpcevap.hashgrid`` says why a replay must know them)."""
         return []

@@ -1,6 +1,6 @@
 """Run time against error for validation cases with an external reference, to pick settings by.
 
-    python -m postprocess.pareto [--cases saturation diffusion liquid_heat hydrostatic dam_break]
+    python -m postprocess.pareto [--cases saturation diffusion liquid_heat hydrostatic dam_break multi_rate]
                                  [--device cpu] [--out DIR] [--splishsplash]
 
 For each case, a sweep of resolution and time step (and of a solver tolerance where the case has one):
@@ -23,6 +23,12 @@ Cases and references:
   (tests/liquid/test_hydrostatic.py). Shipped: 5 mm, 1 ms.
 - ``dam_break``: the surge front against Martin & Moyce (1952) (hpcevap/validation/martin_moyce.py), rms
   relative error for T >= 0.8. Shipped: 5 mm, dt_s = 0.5 ms (the adaptive dt's upper bound).
+
+- ``multi_rate``: the drop on the hot plate (drop_notex at test resolution) for 1 s, relative error of the
+  evaporated mass against a run at a quarter of the dt with the air every step, for the liquid's dt bound
+  and the air's update interval (``air.update_dt_s``). An internal reference (no external one exists for
+  the coupled scene): it shows what the multi-rate coupling adds to the run's own time-stepping error.
+  Shipped: dt_s = 4 ms (the force bound holds the run at 0.42 ms), the air every step.
 
 ``--splishsplash`` adds the liquid's cost per particle-step on the dam break against SPlisHSPlasH's PCISPH
 (``pip install pysplishsplash``) in the same call: same column, tank and fixed dt, one thread each.
@@ -372,12 +378,60 @@ def sph_cost(device: str, spacing: float = 0.005, dt: float = 0.00025) -> list[d
     return rows
 
 
+MULTI_RATE_REFERENCE = {"dt_s": 0.0001, "update_dt_ms": None}
+"""The multi-rate case's reference: the drop every step at a quarter of the shipped run's dt."""
+
+
+def case_multi_rate(device: str) -> list[Row]:
+    """The drop on the hot plate (drop_notex at test resolution, 142 particles, 16^3 cells) for 1 s: the
+    evaporated mass against a run at a quarter of the dt with the air every step, for the liquid's dt and
+    the air's update interval (``air.update_dt_s``)."""
+    import xarray as xr
+
+    from hpcevap.config import load_scene
+    from hpcevap.model import Model
+    from hpcevap.simulation import Simulation
+
+    settings = [MULTI_RATE_REFERENCE] + [
+        {"dt_s": dt, "update_dt_ms": u}
+        for dt, u in ((0.004, None), (0.004, 2), (0.004, 4), (0.0002, None), (0.0002, 2))
+    ]
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, setting in enumerate(settings):
+            over = ["air.cell_size_m=0.008", "liquid.particle_spacing_m=0.001", "time.stop_time_s=1.0",
+                    f"time.dt_s={setting['dt_s']}", "output.diagnostics_every_steps=1000000"]  # fmt: skip
+            if setting["update_dt_ms"] is not None:
+                over.append(f"air.update_dt_s={1e-3 * setting['update_dt_ms']}")
+            out = Path(tmp) / f"run{k}"
+            sim = Simulation(Model.from_scene(load_scene(SCENES / "drop_notex.toml", over), device), out)
+            t0 = time.perf_counter()
+            sim.run()
+            wall = time.perf_counter() - t0
+            with xr.open_dataset(out / "diagnostics.nc", decode_times=False) as ds:
+                m = ds["liquid_mass"].values
+                runs.append((setting, float(m[0] - m[-1]), wall, sim.step_count))
+    reference = runs[0][1]
+    return [
+        _row(
+            "multi_rate",
+            {"dt_max_s": st["dt_s"], "air_update_ms": st["update_dt_ms"] or "every step", "steps": n},
+            abs(e / reference - 1.0),
+            "relative",
+            wall,
+            st == {"dt_s": 0.004, "update_dt_ms": None},
+        )  # fmt: skip
+        for st, e, wall, n in runs[1:]
+    ]
+
+
 CASES: dict[str, Callable[[str], list[Row]]] = {
     "saturation": case_saturation,
     "diffusion": case_diffusion,
     "liquid_heat": case_liquid_heat,
     "hydrostatic": case_hydrostatic,
     "dam_break": case_dam_break,
+    "multi_rate": case_multi_rate,
 }
 
 

@@ -66,6 +66,10 @@ class AirDiagnosticsMixin:
             "units": "1",
             "long_name": "fraction of the last dt the scalars were advected over (< 1 past max sub-steps)",
         },
+        "air_time_lag": {
+            "units": "s",
+            "long_name": "coupled time the air has not yet advanced by (multi-rate air.update_dt_s; 0 without)",
+        },
     }
 
     def _host(self: Any) -> dict[str, np.ndarray]:
@@ -126,6 +130,7 @@ class AirDiagnosticsMixin:
             "advection_substeps": float(nsub),
             "advection_courant": courant,
             "advection_time_fraction": fraction,
+            "air_time_lag": self.cycle.lag(),
         }
 
     def max_stable_dt(self: Any) -> float | None:

@@ -27,6 +27,7 @@ operations in the same order as before (forces, self-advection, projection), at 
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -39,6 +40,7 @@ from hpcevap.air.grid import SOLID, GridGeometry, face_types, open_face_count
 from hpcevap.air.initial import initial_state, static_solid_cells
 from hpcevap.air.multigrid import Multigrid
 from hpcevap.air.pcg import PCG
+from hpcevap.air.update_cycle import AirUpdateCycle
 from hpcevap.config import LoadedScene
 from hpcevap.constants import AIR_CONDUCTIVITY, AIR_DENSITY, AIR_HEAT_CAPACITY, R_DRY_AIR, R_WATER_VAPOR
 from hpcevap.launch import KernelLauncher, padded
@@ -155,6 +157,8 @@ class AirSystem(AirDiagnosticsMixin, System):
             self.plane_threads.append(padded(2 * n1 * n2))
         self.last_dt = float(cfg.time.dt_s)
         self.initial_vapor_mass = self.water_mass()
+        self.cycle = AirUpdateCycle(air.update_dt_s)
+        """Which coupled steps advance the air (``air.update_dt_s``; ``update_cycle.py``)."""
 
     def pressure_operator(self) -> dict[str, Any]:
         """The pressure solve's operator c0 + c1 Lap with Dirichlet open faces (independent of dt)."""
@@ -241,6 +245,18 @@ class AirSystem(AirDiagnosticsMixin, System):
         inputs = [*self.faces, *self.face_type, self.cell_flag, self.pressure, scale]
         L.launch("air.project", K.project_faces, self.corners, inputs)
 
+    def advance_by(self, dt: float) -> float:
+        return self.cycle.advance_by(dt)
+
+    def hold(self) -> None:
+        """A step the air sits out still marks the liquid's cells, which the exchange pairs by."""
+        self._classify()
+
+    def max_stable_dt(self) -> float | None:
+        bound = super().max_stable_dt()
+        self.cycle.bound = math.inf if bound is None else bound  # the air's time at once stays within it
+        return bound
+
     def step(self, dt: float) -> None:
         """Advance the air by dt [s] (kernel launches only; see the module docstring for the order)."""
         self.last_dt = float(dt)
@@ -275,7 +291,18 @@ class AirSystem(AirDiagnosticsMixin, System):
             "face_w": self.face_w,
             "pressure": self.pressure,
             "boundary_inflow": self.boundary_inflow,
-        }
+        } | self._cycle_arrays()
+
+    def _cycle_arrays(self) -> dict[str, wp.array]:
+        """The multi-rate cycle's host state, where there is one (``update_cycle.py``)."""
+        if self.cycle.update_dt is None:
+            return {}
+        return {"update_cycle": wp.array(self.cycle.state(), device=self.device)}
+
+    def restore_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        super().restore_arrays(arrays)
+        if self.cycle.update_dt is not None:
+            self.cycle.restore(arrays["update_cycle"])
 
     def inflow_total(self) -> float:
         """Cumulative net water in through open and nozzle faces [kg] (a host read, outside the step)."""

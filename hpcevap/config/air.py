@@ -95,6 +95,12 @@ class AirConfig(Section):
     keeps its vapour."""
     solve_flow: bool = True
     """False: a frozen wind field (no forces, velocity advection or projection); scalars are still moved."""
+    update_dt_s: PositiveFloat | None = None
+    """Multi-rate coupling: the air advances at most this long at once [s]. Where the coupled dt is shorter
+    (the liquid's force bound), the air sits out the steps in between and then advances once by their summed
+    time, N = floor(update_dt_s / dt) steps (at least 1; fewer while its own Courant bound is shorter), the
+    exchange adding every step's vapour and heat to the cells meanwhile (air/update_cycle.py). None: every
+    step."""
     advection_substeps: PositiveInt = 1
     """Least number of sub-steps of the scalar flux-form advection per step (more are taken on the device
     when the Courant number asks for them, see advection_cfl)."""

@@ -66,6 +66,23 @@ def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, device: str,
     assert name in capsys.readouterr().out
 
 
+def test_bench_times_whole_air_cycles_with_the_multi_rate_coupling(tmp_path: Path) -> None:
+    """With ``air.update_dt_s`` a step's time and launches are its cycle's mean: the air's ~100 launches
+    come once per cycle, so the mean launches a step fall towards the liquid's own."""
+    records = {}
+    for label, extra in (("every", []), ("multi", ["air.update_dt_s=0.004"])):
+        out = tmp_path / f"{label}.json"
+        args = ["bench", "drop_notex", "--device", "cpu", "--steps", "4", "--warmup", "2", "--out", str(out)]
+        assert main([*args, *(x for s in TINY["drop_notex"] + extra for x in ("--set", s))]) == 0
+        (records[label],) = json.loads(out.read_text())
+    every, multi = records["every"], records["multi"]
+    n = multi["air_steps_per_update"]
+    assert every["air_steps_per_update"] == 1 and n == int(0.004 / multi["dt_s"])
+    assert multi["steps"] % n == 0 and multi["steps"] >= 4
+    assert multi["launches_per_step"] < every["launches_per_step"]
+    assert set(multi["phase_ms_median"]) == set(benchmark.COLUMNS)
+
+
 def test_unknown_scene_is_one_line_and_exit_2(capsys) -> None:
     assert main(["bench", "no_such_scene", "--device", "cpu"]) == 2
     err = capsys.readouterr().err.strip()

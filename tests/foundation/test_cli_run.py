@@ -48,10 +48,12 @@ def test_run_writes_outputs_and_lists_phases(tmp_path: Path) -> None:
     assert again.returncode == 2 and "--overwrite" in again.stderr  # an earlier run is never clobbered
 
 
-def test_restart_bit_identical_through_cli(tmp_path: Path) -> None:
-    _run(tmp_path / "full", "--steps", "12")
-    _run(tmp_path / "split", "--steps", "6")
-    _run(tmp_path / "split", "--steps", "12", "--resume")
+# the air advancing every 4 steps (air.update_dt_s): the split at step 6 is mid-cycle, the cycle in the state
+@pytest.mark.parametrize("extra", [(), ("--set", "air.update_dt_s=0.08")], ids=["every_step", "multi_rate"])
+def test_restart_bit_identical_through_cli(tmp_path: Path, extra: tuple[str, ...]) -> None:
+    _run(tmp_path / "full", "--steps", "12", *extra)
+    _run(tmp_path / "split", "--steps", "6", *extra)
+    _run(tmp_path / "split", "--steps", "12", "--resume", *extra)
     a, b = _state(tmp_path / "full"), _state(tmp_path / "split")
     assert a.keys() == b.keys() and a
     for key in a:
