@@ -124,6 +124,13 @@ def cases(size: str = "full") -> list[Case]:
     for w in (0.0, 0.02, 0.5, 0.99, 0.99999, 0.9999999):
         out.append(Case("removal drop_notex", "drop_notex", f"w={w}",
                         [f"exchange.removal_weight={w}", "rigid.0.temperature_K=473.15"]))  # fmt: skip
+    # multi-rate coupling: the air once every N steps, up to the air's own Courant bound (air/update_cycle.py)
+    for scene, updates in (
+        ("drop_notex", (0.001, 0.004, 0.016, 0.064)),
+        ("humid_channel", (0.04, 0.16, 0.64)),
+    ):
+        for u in updates:
+            out.append(Case(f"air update {scene}", scene, f"{1000 * u:g} ms", [f"air.update_dt_s={u}"]))
     for t in (0.0005, 0.0015, 0.006, 0.025):
         out.append(Case("texel pool_box", "pool_box", f"{1000 * t:g} mm", [f"surface.texel_size_m={t}"]))
     for t in (0.0005, 0.002, 0.008):
@@ -140,6 +147,7 @@ def cases(size: str = "full") -> list[Case]:
         ("texel pool_box", "25 mm"),
         ("pool pool_box", "90 degC"),
         ("spacing drop_notex", "2 mm"),
+        ("air update humid_channel", "160 ms"),
     }
     return [c for c in out if (c.family, c.label) in keep]
 
