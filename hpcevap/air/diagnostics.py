@@ -68,7 +68,7 @@ class AirDiagnosticsMixin:
         },
         "air_time_lag": {
             "units": "s",
-            "long_name": "coupled time the air has not yet advanced by (multi-rate air.update_dt_s; 0 without)",
+            "long_name": "coupled time the air has not yet advanced by (air.update_dt_s; 0 without)",
         },
     }
 

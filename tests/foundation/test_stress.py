@@ -2,9 +2,10 @@
 
 The small grid (hpcevap/validation/stress.py, ``cases("small")``) runs one case at the far end of each axis
 (8x dt with and without the adaptive bound, a 0 and a 200 degC plate, 10 m/s inflow, texels coarser than the
-air cells, the air advanced once every 8 steps), each through the CLI in a subprocess with a timeout. None may end in a silent NaN, a hang, a
-crash or a ``complete`` whose state breaks a physical bound. The classifier is then fed a real run's outputs
-with one bound broken at a time, so that "stable" cannot come from checks that look at nothing.
+air cells, the air advanced once every 8 steps), each through the CLI in a subprocess with a timeout. None
+may end in a silent NaN, a hang, a crash or a ``complete`` whose state breaks a physical bound. The
+classifier is then fed a real run's outputs with one bound broken at a time, so that "stable" cannot come
+from checks that look at nothing.
 """
 
 from __future__ import annotations
