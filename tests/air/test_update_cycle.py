@@ -69,6 +69,14 @@ def _state(model: Model) -> dict[str, np.ndarray]:
     }
 
 
+def _stepped(model: Model, steps: int, dt: float, solver: SolverCoupled | None = None) -> SolverCoupled:
+    solver = solver or SolverCoupled(model)
+    for _ in range(steps):
+        solver.step(dt)
+    wp.synchronize_device(model.device)
+    return solver
+
+
 def _total_water(model: Model) -> float:
     return model.air.water_mass() + model.liquid.water_mass()
 
@@ -80,10 +88,7 @@ def test_one_step_per_update_is_the_every_step_coupling(device: str) -> None:
     runs = []
     for update_dt in (None, dt):
         model = _model(device, update_dt)
-        solver = SolverCoupled(model)
-        for _ in range(6):
-            solver.step(dt)
-        wp.synchronize_device(device)
+        _stepped(model, 6, dt)
         runs.append(_state(model))
     for key, every_step in runs[0].items():
         np.testing.assert_array_equal(runs[1][key], every_step, err_msg=key)
@@ -98,13 +103,13 @@ def test_budget_closes_mid_cycle_and_the_air_moves_what_accumulated(device: str)
     total0 = _total_water(model)
     vapor_at = []
     for step in range(9):
-        solver.step(dt)
-        wp.synchronize_device(device)
+        _stepped(model, 1, dt, solver)
         err = _total_water(model) - total0 - model.air.inflow_total()
         assert abs(err) <= 1e-12 * total0, (step, err)
         vapor_at.append(model.air.cell_vapor.numpy().copy())
         assert model.air.diagnostics()["air_time_lag"] == pytest.approx(((step + 1) % 3) * dt, abs=1e-15)
-        assert model.air.last_dt == pytest.approx(3 * dt) if step >= 2 else True
+        if step >= 2:  # the air has advanced once at least, by three steps
+            assert model.air.last_dt == pytest.approx(3 * dt)
     assert model.air.cycle.pending == 0
     assert len(solver._graphs) == (2 if solver.use_graph else 0)
     # between updates only the exchange touches the cells: vapour changes only in cells next to liquid; an
@@ -119,25 +124,17 @@ def test_a_run_resumed_mid_cycle_is_the_uninterrupted_run(device: str) -> None:
     init_warp()
     dt = 0.0004
     straight = _model(device, 4 * dt)
-    solver = SolverCoupled(straight)
-    for _ in range(10):
-        solver.step(dt)
-    wp.synchronize_device(device)
+    _stepped(straight, 10, dt)
     expected = _state(straight)
 
     first = _model(device, 4 * dt)
-    solver = SolverCoupled(first)
-    for _ in range(6):  # two steps into the second cycle
-        solver.step(dt)
+    _stepped(first, 6, dt)  # two steps into the second cycle
     saved = {s.name: {k: a.numpy().copy() for k, a in s.checkpoint_arrays().items()} for s in first.systems}
     assert saved["air"]["update_cycle"][0] == 2.0
     resumed = _model(device, 4 * dt)
     for system in resumed.systems:
         system.restore_arrays(saved[system.name])
     resumed.liquid.last_dt = dt
-    solver = SolverCoupled(resumed)
-    for _ in range(4):
-        solver.step(dt)
-    wp.synchronize_device(device)
+    _stepped(resumed, 4, dt)
     for key, value in expected.items():
         np.testing.assert_array_equal(_state(resumed)[key], value, err_msg=key)
