@@ -41,9 +41,10 @@ LIQUID_PER_BOUNDARY = 40
 LIQUID_PER_RIGID = 36
 LIQUID_HASH_GRIDS = 3
 """The liquid's hash grids: fluid, rigid surface samples, layered boundary."""
-AIR_PER_CELL = 286
-"""Cell and face arrays, the PCG vectors, the multigrid hierarchy (about 1/7 more), and the heat content's
-advection scratch (``ADVECTED_PER_CELL``; the vapour's is the air's own)."""
+AIR_PER_CELL = 294
+"""Cell and face arrays, the PCG vectors, the multigrid hierarchy (about 1/7 more), the heat content's
+advection scratch (``ADVECTED_PER_CELL``; the vapour's is the air's own), and the solution before the last
+pressure (8 B, ``air.pressure_guess = "extrapolated"``)."""
 ADVECTED_PER_CELL = 42
 """A further advected scalar's scratch: first stage, donor scales, face fluxes of three axes (float64)."""
 FOG_PER_CELL = 8 + ADVECTED_PER_CELL

@@ -117,6 +117,13 @@ class AirSystem(AirDiagnosticsMixin, System):
         fs = [geom.face_shape(a) for a in range(3)]
         self.face_u, self.face_v, self.face_w = (wp.zeros(s, dtype=wp.float32, device=dev) for s in fs)
         self.pressure = wp.zeros(geom.shape, dtype=wp.float64, device=dev)
+        self.extrapolate_pressure = air.pressure_guess == "extrapolated"
+        self.pressure_previous = wp.zeros(
+            geom.shape if self.extrapolate_pressure else (1, 1, 1), dtype=wp.float64, device=dev
+        )
+        """The solution before the last, with ``air.pressure_guess = "extrapolated"`` (``pressure_rhs``)."""
+        self.pressure_solves = wp.zeros(1, dtype=wp.int32, device=dev)
+        """Pressure solutions so far, up to 2 (``project_faces``)."""
         self.boundary_inflow = wp.zeros(2, dtype=wp.float64, device=dev)
         """Cumulative net water (vapour and fog) in through open and nozzle faces [kg]: [running sum, its
         compensation]; the total is their sum (``inflow_total``, ``transport.fold_step_inflow``)."""
@@ -230,7 +237,16 @@ class AirSystem(AirDiagnosticsMixin, System):
             "air.project",
             K.pressure_rhs,
             self.shape,
-            [*self.faces, self.cell_flag, self.air_density / (dt * self.cell_size), self.rhs],
+            [
+                *self.faces,
+                self.cell_flag,
+                self.air_density / (dt * self.cell_size),
+                int(self.extrapolate_pressure),
+                self.pressure_solves,
+                self.pressure,
+                self.pressure_previous,
+                self.rhs,
+            ],
         )
         self.pressure_solver.solve(
             self.pressure,
@@ -242,7 +258,7 @@ class AirSystem(AirDiagnosticsMixin, System):
             max_iterations=self.cfg.pcg_max_iterations,
         )
         scale = dt / (self.air_density * self.cell_size)
-        inputs = [*self.faces, *self.face_type, self.cell_flag, self.pressure, scale]
+        inputs = [*self.faces, *self.face_type, self.cell_flag, self.pressure, scale, self.pressure_solves]
         L.launch("air.project", K.project_faces, self.corners, inputs)
 
     def advance_by(self, dt: float) -> float:
@@ -290,8 +306,15 @@ class AirSystem(AirDiagnosticsMixin, System):
             "face_v": self.face_v,
             "face_w": self.face_w,
             "pressure": self.pressure,
+            **self._extrapolation_arrays(),
             "boundary_inflow": self.boundary_inflow,
         } | self._cycle_arrays()
+
+    def _extrapolation_arrays(self) -> dict[str, wp.array]:
+        """The pressure guess's history, where it extrapolates (``velocity.pressure_rhs``)."""
+        if not self.extrapolate_pressure:
+            return {}
+        return {"pressure_previous": self.pressure_previous, "pressure_solves": self.pressure_solves}
 
     def _cycle_arrays(self) -> dict[str, wp.array]:
         """The multi-rate cycle's host state, where there is one (``update_cycle.py``)."""

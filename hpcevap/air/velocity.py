@@ -130,10 +130,22 @@ def pressure_rhs(
     w: wp.array3d(dtype=float),
     cell_flag: wp.array3d(dtype=wp.int32),
     scale: wp.float64,
+    extrapolate: int,
+    solves: wp.array(dtype=wp.int32),
+    p: wp.array3d(dtype=wp.float64),
+    p_previous: wp.array3d(dtype=wp.float64),
     b: wp.array3d(dtype=wp.float64),
 ):
-    """b = -(rho / (dt h)) (net face outflow) = -(rho / dt) div u* on air cells."""
+    """b = -(rho / (dt h)) (net face outflow) = -(rho / dt) div u* on air cells; with ``extrapolate``, the
+    solve starts from 2 p_n - p_(n-1), the last two solutions linearly extrapolated (once two exist:
+    ``solves``, counted by ``project_faces``), instead of p_n: the pressure changes smoothly from step to
+    step, so the first residual is O(dt^2) instead of O(dt) and the same tolerance takes fewer iterations."""
     i, j, k = wp.tid()
+    if extrapolate != 0:
+        last = p_previous[i, j, k]
+        p_previous[i, j, k] = p[i, j, k]
+        if solves[0] >= 2:
+            p[i, j, k] = wp.float64(2.0) * p[i, j, k] - last
     if is_air(cell_flag, wp.vec3i(i, j, k)):
         # float64 differences of the float32 faces are exact, so sum(b) telescopes to round-off over a
         # closed region: the singular Neumann system stays consistent down to tolerances of ~1e-12.
@@ -184,10 +196,14 @@ def project_faces(
     cell_flag: wp.array3d(dtype=wp.int32),
     pressure: wp.array3d(dtype=wp.float64),
     scale: wp.float64,
+    solves: wp.array(dtype=wp.int32),
 ):
-    """``projected_face`` on the faces of all three axes, over (nx + 1, ny + 1, nz + 1)."""
+    """``projected_face`` on the faces of all three axes, over (nx + 1, ny + 1, nz + 1); the pressure
+    solutions so far are counted up to 2 (``pressure_rhs`` reads them in a later launch)."""
     i, j, k = wp.tid()
     f = wp.vec3i(i, j, k)
+    if i == 0 and j == 0 and k == 0 and solves[0] < 2:
+        solves[0] = solves[0] + 1
     if face_exists(0, f, cell_flag):
         projected_face(0, f, u, type_u, cell_flag, pressure, scale)
     if face_exists(1, f, cell_flag):

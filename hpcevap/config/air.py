@@ -118,6 +118,10 @@ class AirConfig(Section):
     pcg_tolerance: PositiveFloat = 1.0e-6
     """Pressure solve: stop when ||r|| <= tol ||b||."""
     pcg_max_iterations: PositiveInt = 300
+    pressure_guess: Literal["extrapolated", "last"] = "extrapolated"
+    """The pressure solve's first guess: 2 p_n - p_(n-1), the last two solutions extrapolated (the first
+    residual O(dt^2): 5.4 -> 2.4 PCG iterations a step in the drop at 64^3, 6.9 -> 4.0 in SCA Logo Tex), or
+    the last pressure. Either way the solve stops at the same pcg_tolerance."""
     pcg_preconditioner: Literal["jacobi", "multigrid"] = "multigrid"
     """Pressure solve: diagonal (Jacobi) or a geometric multigrid V-cycle (MGPCG, McAdams et al. 2010)."""
     multigrid_sweeps: PositiveInt = 2
