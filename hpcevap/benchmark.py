@@ -21,6 +21,9 @@ scenes. Per scene:
 5. with ``--profile N`` (CUDA), N more steps as a run takes them under Warp's CUDA activity timing: GPU time
    and launches per kernel per step.
 
+With ``air.update_dt_s`` (the air advanced once every ``air_steps_per_update`` steps) each of these is over
+whole cycles and per step is the cycle's mean.
+
 Columns (paper Table 1): Ptcl = the liquid (SPH, its own neighbour search included), Grid = the air grid,
 Neigh = the coupling's neighbour search, Heat = heat transfer and interpolation (exchange and texel
 temperatures), Eva = evaporation and condensation (particles and textures). The paper's numbers are for a
