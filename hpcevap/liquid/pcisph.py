@@ -184,7 +184,7 @@ def pcisph_pressure_accel_kernel(
     particle_pressure_accel: wp.array(dtype=wp.vec3),
     particle_x_pred: wp.array(dtype=wp.vec3),
     particle_pressure_out: wp.array(dtype=float),
-    particle_displacement: wp.array(dtype=float),
+    solver_error: wp.array(dtype=float),
 ):
     """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib (symmetric,
     momentum-conserving between liquid particles; Akinci 2012's own boundary term, p_i / rho0^2 once: the
@@ -192,30 +192,34 @@ def pcisph_pressure_accel_kernel(
     on a motion that keeps the density; boundary_akinci2012.py), with the gradients at x of the neighbour
     lists: -p_i / rho0^2 (sum_j m_j grad W_ij + sum_b psi_b grad W_ib) - sum_j p_j / rho0^2 m_j grad W_ij.
     Then the prediction x*_i = x_i + dt (v_i + dt (a_nonpressure + a_pressure)), where the next move
-    (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. |x*_i - x_i|
-    goes to ``particle_displacement`` (``reductions.reduce_max`` keeps the largest for the next pressure
-    pass), and p_i to
+    (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The largest
+    |x*_i - x_i| goes to solver_error[DISPLACEMENT] for the next pressure pass, one atomic per block of its
+    tile maximum (``reductions`` says why; launched over the particles padded to whole blocks), and p_i to
     ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
     p_j are read from ``particle_pressure`` only, so the copy does not race)."""
     i = wp.tid()
-    xi = particle_x[i]
-    if particle_active[i] == 0:
-        particle_pressure_accel[i] = wp.vec3(0.0)
-        particle_x_pred[i] = xi
-        particle_pressure_out[i] = 0.0
-        particle_displacement[i] = 0.0
-        return
-    inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
-    particle_pressure_out[i] = particle_pressure[i]
-    dpi = particle_pressure[i] * inv_rho2
-    a = -dpi * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
-    for k in range(nl.liquid_count[i]):
-        s = k * nl.capacity + i
-        a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
-    particle_pressure_accel[i] = a
-    dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
-    particle_x_pred[i] = xi + dx
-    particle_displacement[i] = wp.length(dx)
+    moved = 0.0
+    if i < particle_x.shape[0]:
+        xi = particle_x[i]
+        if particle_active[i] == 0:
+            particle_pressure_accel[i] = wp.vec3(0.0)
+            particle_x_pred[i] = xi
+            particle_pressure_out[i] = 0.0
+        else:
+            inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
+            particle_pressure_out[i] = particle_pressure[i]
+            dpi = particle_pressure[i] * inv_rho2
+            a = -dpi * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
+            for k in range(nl.liquid_count[i]):
+                s = k * nl.capacity + i
+                a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
+            particle_pressure_accel[i] = a
+            dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
+            particle_x_pred[i] = xi + dx
+            moved = wp.length(dx)
+    block_max = wp.tile_max(wp.tile(moved))  # every thread of the block reaches it: no early return
+    if i % wp.block_dim() == 0:
+        wp.atomic_max(solver_error, DISPLACEMENT, block_max[0])
 
 
 @wp.kernel
@@ -287,15 +291,12 @@ def solve(liq: LiquidSystem, dt: float) -> None:
             liq.particle_pressure_accel,
             liq.particle_x_pred,
             liq.particle_pressure,
-            liq.particle_solver_measure,
+            liq.solver_error,
         ]
 
-    displacement_args = [liq.particle_solver_measure, liq.solver_error, DISPLACEMENT]
-
     def accel(args: list) -> None:
-        """The pressure accelerations and x*, then the largest displacement |x* - x|."""
-        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, n, args)
-        L.launch("liquid.pressure", reductions.reduce_max, padded(n), displacement_args)
+        """The pressure accelerations, x* and the largest displacement |x* - x|."""
+        L.launch("liquid.pressure", pcisph_pressure_accel_kernel, padded(n), args)
 
     # from the warm start; its displacement is read by the first pressure pass
     accel(accel_args(liq.particle_pressure))

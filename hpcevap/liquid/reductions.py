@@ -1,12 +1,13 @@
 """Block reductions of the pressure solvers' per-particle measures into their error slots.
 
 A pressure iteration sums and maximises a measure over every particle (PCISPH's compression, DFSPH's density
-error) and PCISPH maximises the prediction's displacement. One float atomic per particle on one address
-serialises on a GPU: the glass's 259,644 particles each added three per DFSPH iteration. The kernels of the
-solvers store the per-particle value instead (-1 for an inactive particle: not counted) and these kernels,
-launched over whole blocks of ``BLOCK`` threads, reduce a block in shared memory (``wp.tile_sum``,
-``wp.tile_max``) and add one atomic per block. On the CPU a block is one thread: every particle adds its own
-value in particle order, as the per-particle atomics did, so the sums are the same to the bit.
+error); PCISPH's accelerations pass maximises the prediction's displacement the same way, in its own kernel.
+One float atomic per particle on one address serialises on a GPU: the glass's 259,644 particles each added
+three per DFSPH iteration. The kernels of the solvers store the per-particle value instead (-1 for an
+inactive particle: not counted) and these kernels, launched over whole blocks of ``BLOCK`` threads, reduce a
+block in shared memory (``wp.tile_sum``, ``wp.tile_max``) and add one atomic per block. On the CPU a block
+is one thread: every particle adds its own value in particle order, as the per-particle atomics did, so the
+sums are the same to the bit.
 """
 
 from __future__ import annotations
@@ -42,15 +43,3 @@ def reduce_measure(
         wp.atomic_add(out, sum_slot, block_sum[0])
         wp.atomic_add(out, count_slot, block_count[0])
         wp.atomic_max(out, max_slot, block_max[0])
-
-
-@wp.kernel
-def reduce_max(values: wp.array(dtype=float), out: wp.array(dtype=float), slot: int):
-    """out[slot] = max(out[slot], values)."""
-    t = wp.tid()
-    v = 0.0
-    if t < values.shape[0]:
-        v = values[t]
-    block_max = wp.tile_max(wp.tile(v))
-    if t % wp.block_dim() == 0:
-        wp.atomic_max(out, slot, block_max[0])
