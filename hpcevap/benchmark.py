@@ -442,7 +442,11 @@ def add_parser(sub: Any) -> Callable[[argparse.Namespace], int]:
     p.add_argument("--warmup", type=int, default=10, help="untimed steps first (default 10)")
     p.add_argument("--dt", type=float, help="fixed dt [s] (default: the dt a run takes)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", type=Path, help="write the records as JSON")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="write the records (rewritten after each scene): NetCDF if FILE ends in .nc, else JSON",
+    )
     p.add_argument(
         "--profile", type=int, default=0, metavar="N", help="CUDA only: GPU time per kernel over N more steps"
     )
@@ -470,11 +474,149 @@ def command(args: argparse.Namespace) -> int:
         print(table_row(rec), flush=True)  # each row as its scene finishes
         for row in (rec["kernel_profile"] or [])[:25]:
             print(f"    {row['ms_per_step']:8.3f} ms {row['launches_per_step']:7.1f}x  {row['kernel']}")
+        if args.out is not None:  # after each scene: a later scene's failure keeps the finished ones
+            write_records(records, args.out)
     print("\n".join(table_footer(records)))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(records, indent=2))
     return 0
+
+
+def write_records(records: list[dict[str, Any]], out: Path) -> None:
+    """The records as NetCDF (``bench_dataset``) if ``out`` ends in ``.nc``, else as JSON; atomically
+    (``hpcevap.output.atomic``): a reader or a killed run sees the previous file or the new one."""
+    from hpcevap.output.atomic import write_bytes, write_text
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix == ".nc":
+        from postprocess.ncfile import netcdf4_bytes
+
+        ds = bench_dataset(records)
+        counts = [v for v in ds.data_vars if ds[v].dtype.kind == "i"]
+        encoding = {str(v): {"_FillValue": None} for v in ds.variables if ds[v].dtype.kind == "f"}
+        encoding.update({str(v): {"_FillValue": MISSING_COUNT} for v in counts})
+        write_bytes(out, netcdf4_bytes(ds, encoding))
+    else:
+        write_text(out, json.dumps(records, indent=2))
+
+
+MISSING_COUNT = -1
+"""A count the scene does not have (no liquid, no texels) in the NetCDF record: its ``_FillValue``."""
+
+
+def bench_dataset(records: list[dict[str, Any]]) -> Any:
+    """The records as one CF dataset over ``scene`` (and ``column``, ``solver``, ``kernel``): per scene the
+    step times, the Table 1 columns ours and the paper's, the iterations of each iterative solver, the
+    launches, the GPU time per kernel (with ``--profile``), and what was run (device, commit, counts).
+    NaN where a scene has no such value (a column it does not use, a solver it does not run)."""
+    import numpy as np
+    import xarray as xr
+
+    from hpcevap import __version__
+    from postprocess.ncfile import CF_CONVENTIONS
+
+    scenes = [r["scene"] for r in records]
+    solvers = sorted({k for r in records for k in r["iterations"]})
+    kernels = sorted({row["kernel"] for r in records for row in (r["kernel_profile"] or [])})
+
+    def per_scene(key: str, units: str, long_name: str, kind: str = "f") -> xr.DataArray:
+        missing = np.nan if kind == "f" else MISSING_COUNT
+        values = [missing if r[key] is None else r[key] for r in records]
+        dtype = np.float64 if kind == "f" else np.int64
+        attrs = {"units": units, "long_name": long_name}
+        return xr.DataArray(np.array(values, dtype=dtype), dims=("scene",), attrs=attrs)
+
+    def table(get: Callable[[dict[str, Any], str], Any], names: list[str]) -> np.ndarray:
+        return np.array(
+            [[np.nan if get(r, n) is None else float(get(r, n)) for n in names] for r in records],
+            dtype=np.float64,
+        ).reshape(len(records), len(names))
+
+    def paper_cell(r: dict[str, Any], c: str) -> Any:
+        return (r["paper"] or {}).get(c)
+
+    def iterations(stat: str) -> Callable[[dict[str, Any], str], Any]:
+        return lambda r, n: r["iterations"].get(n, {}).get(stat)
+
+    def kernel_ms(r: dict[str, Any], k: str) -> Any:
+        return next((row["ms_per_step"] for row in (r["kernel_profile"] or []) if row["kernel"] == k), None)
+
+    ms = {"units": "ms"}
+    data = {
+        "step_ms_median": per_scene("step_ms_median", "ms", "median wall time per step"),
+        "step_ms_min": per_scene("step_ms_min", "ms", "fastest step"),
+        "step_ms_max": per_scene("step_ms_max", "ms", "slowest step"),
+        "phased_step_ms_median": per_scene(
+            "phased_step_ms_median", "ms", "median step in the timed-by-column replay"
+        ),
+        "phase_ms_median": xr.DataArray(
+            table(lambda r, c: r["phase_ms_median"].get(c), list(COLUMNS)),
+            dims=("scene", "column"),
+            attrs={**ms, "long_name": "median time per step in each Table 1 column"},
+        ),
+        "paper_phase_ms": xr.DataArray(
+            table(paper_cell, list(COLUMNS)),
+            dims=("scene", "column"),
+            attrs={**ms, "long_name": "Hochstetter & Kolb 2017 Table 1, GeForce GTX Titan"},
+        ),
+        "paper_step_ms": per_scene("paper_step_ms", "ms", "Table 1's step (sum of its columns)"),
+        "paper_dt_s": xr.DataArray(
+            np.array([np.nan if r["paper"] is None else 1e-3 * r["paper"]["dt_ms"] for r in records]),
+            dims=("scene",),
+            attrs={"units": "s", "long_name": "Table 1's time step"},
+        ),
+        "speedup": per_scene("speedup", "1", "paper_step_ms / step_ms_median"),
+        "dt_s": per_scene("dt_s", "s", "time step of the timed steps"),
+        "launches_per_step": per_scene("launches_per_step", "1", "kernel launches per step"),
+        "air_steps_per_update": per_scene(
+            "air_steps_per_update", "1", "coupled steps per air advance (air.update_dt_s)", "i"
+        ),
+        "steps": per_scene("steps", "1", "timed steps", "i"),
+        "warmup_steps": per_scene("warmup_steps", "1", "untimed steps first", "i"),
+        "setup_s": per_scene("setup_s", "s", "model set-up wall time"),
+        "warmup_s": per_scene("warmup_s", "s", "warm-up wall time (compilation, capture)"),
+        "liquid_particles": per_scene("liquid_particles", "1", "active liquid particles", "i"),
+        "rigid_particles": per_scene("rigid_particles", "1", "rigid particles", "i"),
+        "texels": per_scene("texels", "1", "water-mass texels", "i"),
+    }
+    for stat in ("median", "min", "max"):
+        data[f"iterations_{stat}"] = xr.DataArray(
+            table(iterations(stat), solvers),
+            dims=("scene", "solver"),
+            attrs={"units": "1", "long_name": f"{stat} iterations per step of each iterative solver"},
+        )
+    if kernels:
+        data["kernel_ms_per_step"] = xr.DataArray(
+            table(kernel_ms, kernels),
+            dims=("scene", "kernel"),
+            attrs={**ms, "long_name": "GPU time per step of each kernel (--profile, launched one by one)"},
+        )
+    cells = [r["air_cells"] or [MISSING_COUNT] * 3 for r in records]
+    data["air_cells"] = xr.DataArray(
+        np.array(cells, dtype=np.int64),
+        dims=("scene", "axis"),
+        attrs={"units": "1", "long_name": "air grid cells along x, y, z"},
+    )
+    for key in ("scene_file", "device", "device_name", "warp", "commit", "phase_method"):
+        data[key] = xr.DataArray(np.array([str(r[key]) for r in records], dtype=object), dims=("scene",))
+    data["overrides"] = xr.DataArray(
+        np.array(["; ".join(r["overrides"]) for r in records], dtype=object), dims=("scene",)
+    )
+    coords = {
+        "scene": np.array(scenes, dtype=object),
+        "column": np.array(COLUMNS, dtype=object),
+        "solver": np.array(solvers, dtype=object),
+        "axis": np.array(["x", "y", "z"], dtype=object),
+    }
+    if kernels:
+        coords["kernel"] = np.array(kernels, dtype=object)
+    attrs = {
+        "Conventions": CF_CONVENTIONS,
+        "title": "hpcevap bench: time per step beside Hochstetter & Kolb 2017, Table 1",
+        "source": f"hpcevap {__version__}",
+        "history": f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} hpcevap bench",
+        "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
+        "paper_device": "GeForce GTX Titan",
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import warp as wp
 
@@ -64,6 +65,41 @@ def test_bench_writes_a_record_per_scene(tmp_path: Path, name: str, device: str,
         assert columns == set(benchmark.COLUMNS) and 1 <= its["pcisph"]["min"]
         assert rec["speedup"] == pytest.approx(92.0 / rec["step_ms_median"])
     assert name in capsys.readouterr().out
+
+
+def test_bench_writes_netcdf_for_a_nc_file(tmp_path: Path) -> None:
+    """``--out FILE.nc``: one CF dataset over the scenes, the same numbers as the JSON record, NaN or the
+    fill value where a scene has nothing (humid_box: no liquid, no Ptcl column, no paper row)."""
+    import xarray as xr
+
+    out = tmp_path / "bench.nc"
+    # one override for both scenes: 8^3 cells in the box, 2^3 around the drop (its liquid as shipped)
+    args = ["bench", "humid_box", "drop_notex", "--device", "cpu", "--steps", "2", "--warmup", "1"]
+    assert main([*args, "--out", str(out), "--set", TINY["humid_box"][0]]) == 0
+    with xr.open_dataset(out) as ds:
+        assert list(ds["scene"].values) == ["humid_box", "drop_notex"]
+        assert list(ds["column"].values) == list(benchmark.COLUMNS)
+        box, drop = ds.sel(scene="humid_box"), ds.sel(scene="drop_notex")
+        phase = box["phase_ms_median"]
+        assert np.isnan(phase.sel(column="Ptcl")) and phase.sel(column="Grid") > 0
+        assert np.isnan(box["speedup"]) and np.isnan(box["paper_step_ms"])
+        assert int(box["liquid_particles"].fillna(benchmark.MISSING_COUNT)) == benchmark.MISSING_COUNT
+        assert int(drop["liquid_particles"]) > 0 and float(drop["paper_step_ms"]) == 92.0
+        assert float(drop["speedup"]) == pytest.approx(92.0 / float(drop["step_ms_median"]))
+        assert float(drop["paper_phase_ms"].sel(column="Grid")) == 65.0
+        assert 1 <= float(box["iterations_max"].sel(solver="pressure_pcg")) <= 300
+        assert float(drop["iterations_min"].sel(solver="pcisph")) >= 1
+        assert np.isnan(box["iterations_max"].sel(solver="pcisph"))  # no liquid: no PCISPH
+        assert drop["step_ms_min"] <= drop["step_ms_median"] <= drop["step_ms_max"]
+        assert ds.attrs["Conventions"].startswith("CF-") and str(drop["device"].values) == "cpu"
+        assert list(box["air_cells"].values) == [8, 8, 8] and list(drop["air_cells"].values) == [2, 2, 2]
+
+
+def test_bench_bad_scene_leaves_the_last_record_alone(tmp_path: Path) -> None:
+    out = tmp_path / "bench.nc"
+    out.write_bytes(b"the last record")
+    assert main(["bench", "no_such_scene", "--device", "cpu", "--out", str(out)]) == 2
+    assert out.read_bytes() == b"the last record"
 
 
 def test_bench_times_whole_air_cycles_with_the_multi_rate_coupling(tmp_path: Path) -> None:
