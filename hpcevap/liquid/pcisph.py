@@ -171,6 +171,18 @@ def pcisph_pressure_kernel(
         particle_measure[i] = wp.max(err, 0.0) / params.rest_density
 
 
+@wp.func
+def step_pressure(
+    candidate: wp.array(dtype=float), judged: wp.array(dtype=float), converged: bool, j: int
+) -> float:
+    """The pressure p_j the accelerations use: the candidate, or after a converged check the larger of the
+    judged pressure and the candidate (the converged pass may not lower a pressure it judged)."""
+    p = candidate[j]
+    if converged:
+        p = wp.max(judged[j], p)
+    return p
+
+
 @wp.kernel
 def pcisph_pressure_accel_kernel(
     particle_x: wp.array(dtype=wp.vec3),
@@ -184,6 +196,7 @@ def pcisph_pressure_accel_kernel(
     particle_pressure_accel: wp.array(dtype=wp.vec3),
     particle_x_pred: wp.array(dtype=wp.vec3),
     particle_pressure_out: wp.array(dtype=float),
+    solver_state: wp.array(dtype=wp.int32),
     solver_error: wp.array(dtype=float),
 ):
     """a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b psi_b p_i / rho0^2 grad W_ib (symmetric,
@@ -195,8 +208,13 @@ def pcisph_pressure_accel_kernel(
     (symplectic Euler) puts it: one pass, as x*_i needs only particle i's new acceleration. The largest
     |x*_i - x_i| goes to solver_error[DISPLACEMENT] for the next pressure pass, one atomic per block of its
     tile maximum (``reductions`` says why; launched over the particles padded to whole blocks), and p_i to
-    ``particle_pressure_out`` (the candidates become the pressures the next pass raises; neighbours'
-    p_j are read from ``particle_pressure`` only, so the copy does not race)."""
+    ``particle_pressure_out`` (the candidates become the pressures the next pass raises).
+
+    After a converged check the step ends with p_i = max(judged p_i, candidate p_i), the judged being the
+    pressures the converged pass was evaluated at, which ``particle_pressure_out`` holds until this pass
+    overwrites it: each p_j is read as that maximum. A neighbour's slot may already hold its new value,
+    max(judged p_j, candidate p_j), whose maximum with the candidate is the same number, so the reads do not
+    race with the writes."""
     i = wp.tid()
     moved = 0.0
     if i < particle_x.shape[0]:
@@ -206,13 +224,15 @@ def pcisph_pressure_accel_kernel(
             particle_x_pred[i] = xi
             particle_pressure_out[i] = 0.0
         else:
+            judged = solver_state[CONVERGED] != 0
             inv_rho2 = 1.0 / (params.rest_density * params.rest_density)
-            particle_pressure_out[i] = particle_pressure[i]
-            dpi = particle_pressure[i] * inv_rho2
-            a = -dpi * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
+            p_i = step_pressure(particle_pressure, particle_pressure_out, judged, i)
+            particle_pressure_out[i] = p_i
+            a = -(p_i * inv_rho2) * (nl.grad_sum[i] + nl.boundary_grad_sum[i])
             for k in range(nl.liquid_count[i]):
                 s = k * nl.capacity + i
-                a -= (particle_pressure[nl.liquid_index[s]] * inv_rho2) * nl.liquid_grad[s]
+                p_j = step_pressure(particle_pressure, particle_pressure_out, judged, nl.liquid_index[s])
+                a -= (p_j * inv_rho2) * nl.liquid_grad[s]
             particle_pressure_accel[i] = a
             dx = dt * (particle_v[i] + dt * (particle_accel[i] + a))
             particle_x_pred[i] = xi + dx
@@ -220,18 +240,6 @@ def pcisph_pressure_accel_kernel(
     block_max = wp.tile_max(wp.tile(moved))  # every thread of the block reaches it: no early return
     if i % wp.block_dim() == 0:
         wp.atomic_max(solver_error, DISPLACEMENT, block_max[0])
-
-
-@wp.kernel
-def pcisph_keep_judged_kernel(
-    solver_state: wp.array(dtype=wp.int32),
-    particle_pressure: wp.array(dtype=float),
-    particle_pressure_next: wp.array(dtype=float),
-):
-    """After a converged check: candidate_i = max(p_i, candidate_i), the pressure the step ends with."""
-    i = wp.tid()
-    if solver_state[CONVERGED] != 0:
-        particle_pressure_next[i] = wp.max(particle_pressure[i], particle_pressure_next[i])
 
 
 @wp.kernel
@@ -291,6 +299,7 @@ def solve(liq: LiquidSystem, dt: float) -> None:
             liq.particle_pressure_accel,
             liq.particle_x_pred,
             liq.particle_pressure,
+            liq.solver_state,
             liq.solver_error,
         ]
 
@@ -331,15 +340,13 @@ def solve(liq: LiquidSystem, dt: float) -> None:
         liq.solver_not_done,
     ]
 
-    keep_args = [liq.solver_state, liq.particle_pressure, liq.particle_pressure_next]
-
     def iteration() -> None:
-        # the check between the passes: a converged step keeps at least the pressures it judged
+        # the check between the passes; after a converged one the accelerations' pass keeps at least the
+        # pressures it judged (``step_pressure``)
         lanes = liq.lanes
         L.launch("liquid.pressure", pcisph_pressure_kernel, (n, lanes), pressure_args, block_dim=lanes)
         L.launch("liquid.pressure", reductions.reduce_measure, padded(n), measure_args)
         L.launch("liquid.pressure", pcisph_check_kernel, 1, check_args)
-        L.launch("liquid.pressure", pcisph_keep_judged_kernel, n, keep_args)
         accel(iteration_accel_args)
 
     wp.capture_while(liq.solver_not_done, iteration)

@@ -20,12 +20,12 @@ def test_phases_and_launches_in_algorithm_order():
     liq.step(1.0e-3)
     ran = [p for p in launcher.counts if launcher.counts[p] > before.get(p, 0)]
     assert set(ran) <= set(liq.phases) and "liquid.pressure" in ran
-    # init, warm-start accel (with the largest displacement), 5 per iteration run (pressure, its block
-    # reduction, check with the tally on the last, keeping the judged pressures once converged,
-    # acceleration + prediction + displacement; a capture_while loop: graph-capturable)
+    # init, warm-start accel (with the largest displacement), 4 per iteration run (pressure, its block
+    # reduction, check with the tally on the last, acceleration + prediction + displacement, keeping the
+    # judged pressures once converged; a capture_while loop: graph-capturable)
     iterations = int(liq.solver_state.numpy()[0])
     assert 3 <= iterations < liq.cfg.pressure_max_iterations
-    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 2 + 5 * iterations
+    assert launcher.counts["liquid.pressure"] - before.get("liquid.pressure", 0) == 2 + 4 * iterations
 
 
 def test_capacity_and_inactive_slots_are_skipped():
