@@ -205,31 +205,32 @@ def dfsph_error_kernel(
     state: wp.array(dtype=wp.int32),
     pressure: wp.array(dtype=float),
     dp: wp.array(dtype=float),
-    particle_measure: wp.array(dtype=float),
+    error: wp.array(dtype=float),
 ):
     """One Jacobi sweep on the compression at the current v*: dp_i, p_i += dp_i, and the error measure of
-    particle i (-1: inactive) that ``reductions.reduce_measure`` sums."""
+    particle i (-1: inactive) summed into error[SUM, COUNT, MAX] by block (``reductions.add_block_measure``;
+    launched over the particles padded to whole blocks)."""
     i = wp.tid()
     if state[pcisph.CONVERGED] != 0:
-        return
-    dp[i] = 0.0
-    if particle_active[i] == 0:
-        particle_measure[i] = -1.0
-        return
-    rate = density_rate(nl, v_pred, i)
-    residual = wp.float32(0.0)
-    measure = wp.float32(0.0)
-    if mode == DENSITY:
-        compression = wp.max(particle_density[i] + dt * rate - params.rest_density, 0.0)
-        residual = compression / (dt * dt)
-        measure = compression / params.rest_density
-    elif full[i] != 0:
-        residual = wp.max(rate, 0.0) / dt
-        measure = residual * dt * dt / params.rest_density
-    step = factor[i] * residual
-    pressure[i] = pressure[i] + step
-    dp[i] = step
-    particle_measure[i] = measure
+        return  # the same for every thread of the launch
+    measure = wp.float32(-1.0)
+    if i < particle_active.shape[0]:
+        dp[i] = 0.0
+        if particle_active[i] != 0:
+            rate = density_rate(nl, v_pred, i)
+            residual = wp.float32(0.0)
+            measure = wp.float32(0.0)
+            if mode == DENSITY:
+                compression = wp.max(particle_density[i] + dt * rate - params.rest_density, 0.0)
+                residual = compression / (dt * dt)
+                measure = compression / params.rest_density
+            elif full[i] != 0:
+                residual = wp.max(rate, 0.0) / dt
+                measure = residual * dt * dt / params.rest_density
+            step = factor[i] * residual
+            pressure[i] = pressure[i] + step
+            dp[i] = step
+    reductions.add_block_measure(measure, i, error, pcisph.SUM, pcisph.COUNT, pcisph.MAX)
 
 
 @wp.kernel
@@ -402,10 +403,8 @@ class Dfsph:
             state,
             pressure,
             self.dp,
-            liq.particle_solver_measure,
+            error,
         ]
-        slots = (pcisph.CONVERGED, error, pcisph.SUM, pcisph.COUNT, pcisph.MAX)
-        measure = [liq.particle_solver_measure, state, *slots]
         check_args = [
             tolerance,
             min_iterations,
@@ -416,8 +415,7 @@ class Dfsph:
         ]
 
         def iteration() -> None:
-            L.launch("liquid.pressure", dfsph_error_kernel, n, error_args)
-            L.launch("liquid.pressure", reductions.reduce_measure, padded(n), measure)
+            L.launch("liquid.pressure", dfsph_error_kernel, padded(n), error_args)
             L.launch("liquid.pressure", dfsph_velocity_kernel, n, velocity_args)
             L.launch("liquid.pressure", pcisph.pcisph_check_kernel, 1, check_args)
 

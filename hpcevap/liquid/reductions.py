@@ -15,6 +15,24 @@ from __future__ import annotations
 import warp as wp
 
 
+@wp.func
+def add_block_measure(
+    m: float, t: int, out: wp.array(dtype=float), sum_slot: int, count_slot: int, max_slot: int
+):
+    """The block's part of ``reduce_measure`` for thread t's measure m (-1: not counted): every thread of
+    the block must call it (a tile reduction), lane 0 adds the block's sums."""
+    counted = 0.0
+    if m >= 0.0:
+        counted = 1.0
+    block_sum = wp.tile_sum(wp.tile(wp.max(m, 0.0)))
+    block_count = wp.tile_sum(wp.tile(counted))
+    block_max = wp.tile_max(wp.tile(m))
+    if t % wp.block_dim() == 0:
+        wp.atomic_add(out, sum_slot, block_sum[0])
+        wp.atomic_add(out, count_slot, block_count[0])
+        wp.atomic_max(out, max_slot, block_max[0])
+
+
 @wp.kernel
 def reduce_measure(
     measure: wp.array(dtype=float),
@@ -33,13 +51,4 @@ def reduce_measure(
     m = -1.0
     if t < measure.shape[0]:
         m = measure[t]
-    counted = 0.0
-    if m >= 0.0:
-        counted = 1.0
-    block_sum = wp.tile_sum(wp.tile(wp.max(m, 0.0)))
-    block_count = wp.tile_sum(wp.tile(counted))
-    block_max = wp.tile_max(wp.tile(m))
-    if t % wp.block_dim() == 0:
-        wp.atomic_add(out, sum_slot, block_sum[0])
-        wp.atomic_add(out, count_slot, block_count[0])
-        wp.atomic_max(out, max_slot, block_max[0])
+    add_block_measure(m, t, out, sum_slot, count_slot, max_slot)
