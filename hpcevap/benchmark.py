@@ -510,8 +510,7 @@ def bench_dataset(records: list[dict[str, Any]]) -> Any:
     import numpy as np
     import xarray as xr
 
-    from hpcevap import __version__
-    from postprocess.ncfile import CF_CONVENTIONS
+    from hpcevap.output.netcdf import provenance_attributes
 
     scenes = [r["scene"] for r in records]
     solvers = sorted({k for r in records for k in r["iterations"]})
@@ -608,14 +607,10 @@ def bench_dataset(records: list[dict[str, Any]]) -> Any:
     }
     if kernels:
         coords["kernel"] = np.array(kernels, dtype=object)
-    attrs = {
-        "Conventions": CF_CONVENTIONS,
-        "title": "hpcevap bench: time per step beside Hochstetter & Kolb 2017, Table 1",
-        "source": f"hpcevap {__version__}",
-        "history": f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())} hpcevap bench",
-        "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
-        "paper_device": "GeForce GTX Titan",
-    }
+    attrs = provenance_attributes(
+        "hpcevap bench: time per step beside Hochstetter & Kolb 2017, Table 1", "bench"
+    )
+    attrs["paper_device"] = "GeForce GTX Titan"
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

@@ -1,13 +1,14 @@
 """Block reductions of the pressure solvers' per-particle measures into their error slots.
 
 A pressure iteration sums and maximises a measure over every particle (PCISPH's compression, DFSPH's density
-error); PCISPH's accelerations pass maximises the prediction's displacement the same way, in its own kernel.
-One float atomic per particle on one address serialises on a GPU: the glass's 259,644 particles each added
-three per DFSPH iteration. The kernels of the solvers store the per-particle value instead (-1 for an
-inactive particle: not counted) and these kernels, launched over whole blocks of ``BLOCK`` threads, reduce a
-block in shared memory (``wp.tile_sum``, ``wp.tile_max``) and add one atomic per block. On the CPU a block
-is one thread: every particle adds its own value in particle order, as the per-particle atomics did, so the
-sums are the same to the bit.
+error) and PCISPH maximises the prediction's displacement. One float atomic per particle on one address
+serialises on a GPU: the glass's 259,644 particles each added three per DFSPH iteration. Instead a block of
+``BLOCK`` threads reduces its values in shared memory (``wp.tile_sum``, ``wp.tile_max``) and adds one atomic
+per block: inside the pass that computes the values where that pass runs a thread per particle over whole
+blocks (DFSPH's error pass through ``add_block_measure``, PCISPH's accelerations pass for the
+displacement), else in ``reduce_measure`` over the values the pass stored (PCISPH's pressure pass, a block
+per particle; -1 for an inactive particle: not counted). On the CPU a block is one thread: every particle
+adds its own value in particle order, as the per-particle atomics did, so the sums are the same to the bit.
 """
 
 from __future__ import annotations

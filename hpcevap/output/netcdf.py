@@ -21,21 +21,32 @@ TIME_UNITS = "seconds since 2000-01-01 00:00:00"
 """Simulated time as a CF time coordinate; the reference date is arbitrary (the run starts at it)."""
 
 
+def provenance_attributes(title: str, command: str = "") -> dict[str, str]:
+    """The global attributes every NetCDF file hpcevap writes carries: CF conventions, title, version, a
+    history line (UTC now, the writing command) and the paper."""
+    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return {
+        "Conventions": CF_CONVENTIONS,
+        "title": title,
+        "source": f"hpcevap {__version__}",
+        "hpcevap_version": __version__,
+        "history": f"{now} hpcevap {__version__}" + (f" {command}" if command else ""),
+        "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
+    }
+
+
 def global_attributes(scene: LoadedScene, status: str | None, *, what: str = "diagnostics") -> dict[str, str]:
     """The provenance of every NetCDF file a run writes (``diagnostics.nc``, ``fields.nc``, ``fields/``):
     version, scene name, file, text and hash; ``status`` None leaves it out (a field snapshot has none)."""
-    attrs = {
-        "Conventions": CF_CONVENTIONS,
-        "title": f"hpcevap {what} of scene {scene.config.name}",
-        "source": f"hpcevap {__version__}",
-        "hpcevap_version": __version__,
-        "scene_name": scene.config.name,
-        "scene_path": str(Path(scene.path).resolve()),
-        "scene_text": scene.text,
-        "scene_sha256": scene.sha256,
-        "history": f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')} hpcevap {__version__}",
-        "references": "Hochstetter & Kolb (2017), Evaporation and Condensation of SPH-based Fluids, SCA '17",
-    }
+    attrs = provenance_attributes(f"hpcevap {what} of scene {scene.config.name}")
+    attrs.update(
+        {
+            "scene_name": scene.config.name,
+            "scene_path": str(Path(scene.path).resolve()),
+            "scene_text": scene.text,
+            "scene_sha256": scene.sha256,
+        }
+    )
     if status is not None:
         attrs["status"] = status
     return attrs
