@@ -39,14 +39,22 @@ FILL_THREADS = 1 << 18
 """Threads that keep a large GPU busy (an H100: 132 SMs x 2,048 resident threads ~ 2.7e5)."""
 
 
+def one_lane(device: wp.context.Device) -> bool:
+    """True where a block runs on one lane: Warp's CPU device, unless ``wp.config.enable_cpu_blocks`` makes
+    its blocks as wide as asked (cooperative fibers). Every choice of lanes per item asks this, so the GPU's
+    block code (lanes striding a list, tile sums over them) also runs on the CPU when the flag is set
+    (tests/foundation/test_cpu_blocks.py)."""
+    return device.is_cpu and not wp.config.enable_cpu_blocks
+
+
 def item_lanes(device: wp.context.Device, items: int) -> int:
     """Threads per item (a particle) for a kernel that splits an item's neighbour loop over a block and adds
-    the lanes with ``tile_sum``: 1 on the CPU (Warp's CPU blocks are one lane wide, and the serial order is
-    kept); on a GPU the power of two, at most a warp, that brings ``items`` up to ``FILL_THREADS`` threads.
+    the lanes with ``tile_sum``: 1 where a block has one lane (``one_lane``; the serial order is kept);
+    elsewhere the power of two, at most a warp, that brings ``items`` up to ``FILL_THREADS`` threads.
     A thread per item of a few thousand particles walks its ~100 neighbours one dependent load after another
     with the card nearly empty (the drop's 1,213 particles: 0.25 ms a PCISPH density pass on an H100);
     260,000 particles fill it with one thread each."""
-    if device.is_cpu:
+    if one_lane(device):
         return 1
     lanes = 1
     while lanes < WARP_LANES and items * lanes * 2 <= FILL_THREADS:

@@ -59,7 +59,7 @@ import warp as wp
 
 from hpcevap.air.grid import AIR, FACE_OPEN, SOLID, clear_flag, flags_changed, is_air, padded_cell, shifted
 from hpcevap.air.pcg import SevenPointOperator, red_from_zero, set_operator
-from hpcevap.launch import BLOCK, KernelLauncher, padded
+from hpcevap.launch import BLOCK, KernelLauncher, one_lane, padded
 
 
 @wp.func
@@ -530,7 +530,8 @@ FUSED_CELLS = 512
 8^3 and below a level's kernels are a few threads' work each, and their launches, not their bytes, set
 their time on a GPU (a V-cycle at 64^3 with two sweeps: 23 of its 53 launches are at 8^3, 4^3 and 2^3)."""
 FUSED_THREADS = 256
-"""Threads of the ``fused_cycle`` block on a GPU: a pair of cells each at 8^3."""
+"""Threads of the ``fused_cycle`` block (unless a block has one lane, ``launch.one_lane``): a pair of cells
+each at 8^3."""
 
 
 @wp.struct
@@ -552,8 +553,8 @@ class FusedLevels:
 @wp.func
 def block_sync():
     """Every thread of the block waits here and then sees the others' writes: a block reduction synchronises
-    the block (CUDA's __syncthreads, ``WP_TILE_SYNC`` in Warp's native/tile_reduce.h). On the CPU a block
-    is one thread."""
+    the block (CUDA's __syncthreads, ``WP_TILE_SYNC`` in Warp's native/tile_reduce.h; on CPU blocks of
+    several lanes, a fiber switch)."""
     wp.tile_sum(wp.tile(0))
 
 
@@ -626,11 +627,11 @@ def fused_cycle(
     lanes: int,
     state: wp.array(dtype=wp.int32),
 ):
-    """The V-cycle below the last unfused level in one block of ``lanes`` threads (1 on the CPU): the same
-    passes as ``Multigrid.apply`` launches one by one, in the same order, a block synchronisation between
-    them. Fused level 0 enters with its r and its first red half sweep from the restriction; c1 is its
-    operator's (each coarser level's is c1 / 4, exact in binary). Each pass computes what its kernel does,
-    so the result is the same to the bit."""
+    """The V-cycle below the last unfused level in one block of ``lanes`` threads (1 where a block has one
+    lane): the same passes as ``Multigrid.apply`` launches one by one, in the same order, a block
+    synchronisation between them. Fused level 0 enters with its r and its first red half sweep from the
+    restriction; c1 is its operator's (each coarser level's is c1 / 4, exact in binary). Each pass computes
+    what its kernel does, so the result is the same to the bit."""
     if state[0] != 0:
         return  # the same for every thread of the block
     lane = wp.tid()
@@ -748,7 +749,7 @@ class Multigrid:
         small = [lv for lv in range(1, len(shapes)) if np.prod(shapes[lv]) <= FUSED_CELLS]
         self.fused_from = small[0] if small and fuse else None
         """The first level that ``fused_cycle`` runs (with all coarser ones), None: every level launches."""
-        self.fused_threads = FUSED_THREADS if wp.get_device(dev).is_cuda else 1
+        self.fused_threads = 1 if one_lane(wp.get_device(dev)) else FUSED_THREADS
         if self.fused_from is not None:
             self.fused = self._fused_levels(range(self.fused_from, len(shapes)), dev)
 

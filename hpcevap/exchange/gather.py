@@ -34,7 +34,7 @@ import warp as wp
 
 from hpcevap.air.grid import AIR, unflat_cell
 from hpcevap.exchange.neighbors import PAIRS
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import KernelLauncher, one_lane
 
 CANDIDATES_PER_LANE = 8
 """GPU lanes per cell: the power of two in [32, 256] that gives each lane about this many candidates of the
@@ -75,9 +75,8 @@ class CellGather:
         self.start = wp.array(start, dtype=wp.int32, device=device)
         self.pair = wp.array(np.append(pair[order], 0), dtype=wp.int32, device=device)
         self.lanes = 1
-        """Threads per cell: 1 on the CPU (Warp's CPU blocks are one lane wide unless
-        ``wp.config.enable_cpu_blocks``)."""
-        if not device.is_cpu:
+        """Threads per cell: 1 where a block has one lane (``launch.one_lane``)."""
+        if not one_lane(device):
             mean = len(order) / max(self.count, 1)
             while self.lanes < 32 or (self.lanes < 256 and self.lanes * CANDIDATES_PER_LANE < mean):
                 self.lanes *= 2

@@ -11,7 +11,7 @@ import warp as wp
 from hpcevap import hashgrid
 from hpcevap.exchange import adjust, condensation
 from hpcevap.exchange.path_force import path_force
-from hpcevap.launch import padded
+from hpcevap.launch import one_lane, padded
 
 
 def particle_condensation(x: Any) -> None:
@@ -35,7 +35,7 @@ def particle_condensation(x: Any) -> None:
         [q.particle_active, free_rank, x.free_list, x.free_count],
     )
     threshold = wp.float64(x.cfg.emission_weight * q.base_mass)
-    lanes = 1 if L.device.is_cpu else condensation.SEED_LANES
+    lanes = 1 if one_lane(L.device) else condensation.SEED_LANES
     L.launch(
         ph,
         condensation.mark_ready_seeds,

@@ -33,7 +33,7 @@ from hpcevap.exchange.gather import CellGather, stencil_candidates
 from hpcevap.exchange.neighbors import PAIRS, static_stencil
 from hpcevap.exchange.scan import InclusiveScan
 from hpcevap.exchange.texel_bins import build_texel_bins, texel_lanes
-from hpcevap.launch import KernelLauncher
+from hpcevap.launch import KernelLauncher, one_lane
 from hpcevap.system import System
 
 
@@ -212,9 +212,10 @@ class ExchangeSystem(System):
         """1 in a step whose cell flags differ from ``masked_flag``: the masking runs then only."""
         if air.flags_static:
             steps.mask_static_surfels(self)  # line 12 once: the cell flags never change (AirSystem)
-        gather = "exchange.texture" in self.phases and not dev.is_cpu
+        gather = "exchange.texture" in self.phases and not one_lane(dev)
         self.texel_gather = self.texel_cell_gather() if gather else None
-        """Cell-major lists of the texel pairs (hpcevap.exchange.gather), on a GPU. None: the texel kernels
+        """Cell-major lists of the texel pairs (hpcevap.exchange.gather), on a GPU (and on CPU blocks of
+        several lanes, ``launch.one_lane``). None: the texel kernels
         add into the cells pair by pair, as on the CPU, where Warp's ``atomic_add`` is a plain add on one
         thread, nothing contends and texel order keeps the few cells a texture touches in cache; there the
         gather's cell-major walk over the pair arrays only added passes (docs/performance.md)."""

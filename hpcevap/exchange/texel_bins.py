@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from hpcevap.launch import WARP_LANES
+from hpcevap.launch import WARP_LANES, one_lane
 
 MAX_BINS = 1 << 24
 """Bins at most (64 MiB of starts): the edge grows past the query radius before the grid gets larger."""
@@ -65,8 +65,8 @@ def build_texel_bins(texel_x: np.ndarray, radius: float, device: wp.context.Devi
 def texel_lanes(device: wp.context.Device) -> int:
     """Threads per particle of the texel queries: a warp on a GPU whatever the particle count (a drop
     particle has ~800 texels in reach, ~25 a lane; ``launch.item_lanes`` would give the glass's 260,000
-    particles one thread each), one on the CPU."""
-    return 1 if device.is_cpu else WARP_LANES
+    particles one thread each), one where a block has one lane (``launch.one_lane``)."""
+    return 1 if one_lane(device) else WARP_LANES
 
 
 @wp.func
