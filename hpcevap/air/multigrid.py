@@ -372,13 +372,11 @@ def smooth_dot(
     c1: wp.float64,
     z: wp.array3d(dtype=wp.float64),
     slot: int,
-    set_direction: int,
-    p: wp.array3d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """The last half sweep of the V-cycle on level 0 with the PCG's r.z (block sums into scalars[slot]) and,
-    at the start of a solve, p = z: the other color's z is final already, this color's is computed here
+    """The last half sweep of the V-cycle on level 0 with the PCG's r.z (block sums into scalars[slot]): the
+    other color's z is final already, this color's is computed here
     (color -1: none, z is final). Launched over the cells padded to whole blocks of BLOCK threads."""
     if state[0] != 0:
         return
@@ -397,8 +395,6 @@ def smooth_dot(
             zi = (r[i, j, k] + c1 * neighbour_sum(z, wx, wy, wz, weighted, i, j, k)) / d
             z[i, j, k] = zi
         rz = r[i, j, k] * zi
-        if set_direction != 0:
-            p[i, j, k] = zi
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(slot,))
 
 
@@ -526,12 +522,14 @@ def restrict_residual(
 
 
 FUSED_CELLS = 512
-"""The levels (below level 0) of at most this many cells run in one ``fused_cycle`` launch of one block: at
-8^3 and below a level's kernels are a few threads' work each, and their launches, not their bytes, set
-their time on a GPU (a V-cycle at 64^3 with two sweeps: 23 of its 53 launches are at 8^3, 4^3 and 2^3)."""
-FUSED_THREADS = 256
-"""Threads of the ``fused_cycle`` block (unless a block has one lane, ``launch.one_lane``): a pair of cells
-each at 8^3."""
+"""The levels (below level 0) of at most this many cells run in one ``fused_cycle`` launch of one block
+(the default of ``air.multigrid_fused_cells``): at 8^3 and below a level's kernels are a few threads' work
+each, and their launches, not their bytes, set their time on a GPU (a V-cycle at 64^3 with two sweeps: 23
+of its 53 launches are at 8^3, 4^3 and 2^3)."""
+FUSED_MAX_THREADS = 256
+"""The most threads of the ``fused_cycle`` block: a pair of cells each on its first level up to 8^3, more
+pairs each above. Compiled for sm_90 the kernel takes 248 registers a thread (Warp 1.19, the cubin's
+EIATTR_REGCOUNT), and an SM's 65,536 registers hold 264 such threads: a block of 512 would not launch."""
 
 
 @wp.struct
@@ -699,8 +697,10 @@ class Multigrid:
         sweeps: int = 1,
         max_levels: int = 16,
         flags_static: bool = False,
-        fuse: bool = True,
+        fused_cells: int = FUSED_CELLS,
     ) -> None:
+        """``fused_cells``: the levels below level 0 of at most this many cells run in one block
+        (``fused_cycle``); 0: every level launches its own kernels."""
         self.launcher = launcher
         self.flags_static = flags_static
         """The cell flags that ``prepare`` reads cannot change (``AirSystem.flags_static``): the levels, once
@@ -746,10 +746,18 @@ class Multigrid:
         self.prepared_flag = wp.full(shapes[0], -1, dtype=wp.int32, device=dev)
         """The level-0 flags of the last preparation (-1: none yet), for ``prepare``'s comparison."""
         self.flags_stale = wp.zeros(1, dtype=wp.int32, device=dev)
-        small = [lv for lv in range(1, len(shapes)) if np.prod(shapes[lv]) <= FUSED_CELLS]
-        self.fused_from = small[0] if small and fuse else None
+        small = [lv for lv in range(1, len(shapes)) if np.prod(shapes[lv]) <= fused_cells]
+        self.fused_from = small[0] if small else None
         """The first level that ``fused_cycle`` runs (with all coarser ones), None: every level launches."""
-        self.fused_threads = 1 if one_lane(wp.get_device(dev)) else FUSED_THREADS
+        self.fused_threads = 1
+        """Threads of the ``fused_cycle`` block: 1 where a block has one lane (``launch.one_lane``), else
+        the power of two (at least a warp, at most FUSED_MAX_THREADS) that gives each pair of cells of the
+        first fused level a thread."""
+        if self.fused_from is not None and not one_lane(wp.get_device(dev)):
+            pairs = int(np.prod(self.pairs[self.fused_from]))
+            self.fused_threads = 32
+            while self.fused_threads < min(pairs, FUSED_MAX_THREADS):
+                self.fused_threads *= 2
         if self.fused_from is not None:
             self.fused = self._fused_levels(range(self.fused_from, len(shapes)), dev)
 
@@ -831,14 +839,12 @@ class Multigrid:
         state: wp.array,
         scalars: wp.array,
         slot: int,
-        set_direction: int,
-        p: wp.array,
         first_done: bool = False,
     ) -> None:
-        """z = V-cycle(r) after ``prepare``, then scalars[slot] += r.z (and p = z with ``set_direction``), as
-        the PCG needs them; every kernel idles once state[0] (the PCG's DONE) is set. ``first_done``: z holds
-        the cycle's first pass already, the red half sweep of level 0 from z = 0 (``pcg.red_from_zero``,
-        done by the PCG kernel that wrote r)."""
+        """z = V-cycle(r) after ``prepare``, then scalars[slot] += r.z, as the PCG needs them; every kernel
+        idles once state[0] (the PCG's DONE) is set. ``first_done``: z holds the cycle's first pass already,
+        the red half sweep of level 0 from z = 0 (``pcg.red_from_zero``, done by the PCG kernel that wrote
+        r)."""
         L = self.launcher
         ph = self.phase
         self.r[0], self.z[0] = r, z
@@ -884,6 +890,6 @@ class Multigrid:
             ph,
             smooth_dot,
             threads,
-            [color, r, *operator(0), z, slot, set_direction, p, scalars, state],
+            [color, r, *operator(0), z, slot, scalars, state],
             block_dim=BLOCK,
         )

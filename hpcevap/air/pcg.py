@@ -74,17 +74,37 @@ def set_operator(
 
 
 @wp.func
-def op_apply(x: wp.array3d(dtype=wp.float64), op: SevenPointOperator, c: wp.vec3i) -> wp.float64:
-    xi = x[c[0], c[1], c[2]]
+def direction(
+    z: wp.array3d(dtype=wp.float64), p: wp.array4d(dtype=wp.float64), old: int, beta: wp.float64, c: wp.vec3i
+) -> wp.float64:
+    """z + beta p[old] at cell c: a CG direction from the last one; z itself where beta = 0 (p not read)."""
+    v = z[c[0], c[1], c[2]]
+    if beta != wp.float64(0.0):
+        v = v + beta * p[old, c[0], c[1], c[2]]
+    return v
+
+
+@wp.func
+def op_apply(
+    z: wp.array3d(dtype=wp.float64),
+    p: wp.array4d(dtype=wp.float64),
+    old: int,
+    beta: wp.float64,
+    op: SevenPointOperator,
+    c: wp.vec3i,
+) -> wp.float64:
+    """(A y)_c for y = z + beta p[old] (``direction``; y = z with beta = 0), y formed at c and its air
+    neighbours where it is read."""
+    yi = direction(z, p, old, beta, c)
     s = wp.float64(0.0)
     for axis in range(3):
         for side in range(2):
             nb = shifted(c, axis, 2 * side - 1)
             if is_air(op.cell_flag, nb):
-                s += xi - x[nb[0], nb[1], nb[2]]
+                s += yi - direction(z, p, old, beta, nb)
     if op.dirichlet != 0:
-        s += wp.float64(op.open_count[c[0], c[1], c[2]]) * xi
-    return op.c0 * xi + op.c1 * s
+        s += wp.float64(op.open_count[c[0], c[1], c[2]]) * yi
+    return op.c0 * yi + op.c1 * s
 
 
 @wp.func
@@ -117,6 +137,7 @@ def pcg_reset(scalars: wp.array(dtype=wp.float64), state: wp.array(dtype=wp.int3
     for s in range(5):
         scalars[s] = wp.float64(0.0)
     scalars[TOL2] = tol * tol
+    scalars[BETA] = wp.float64(0.0)  # the first pcg_matvec's direction is z itself
     state[DONE] = 0
     state[ITERATIONS] = 0
 
@@ -130,12 +151,13 @@ def pcg_start(
     mg_diag: wp.array3d(dtype=wp.float64),
     r: wp.array3d(dtype=wp.float64),
     z: wp.array3d(dtype=wp.float64),
-    p: wp.array3d(dtype=wp.float64),
+    p: wp.array4d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
 ):
-    """r = b - A x; rr, bb summed per block; with ``Z_JACOBI`` also z = D^-1 r, p = z and rz, with
+    """r = b - A x; rr, bb summed per block; with ``Z_JACOBI`` also z = D^-1 r and rz, with
     ``Z_RED_FROM_ZERO`` z = the V-cycle's first red half sweep (diagonal ``mg_diag``; the rest of the
-    V-cycle follows, adds rz and sets p). Non-air cells are not unknowns."""
+    V-cycle follows and adds rz). Non-air cells are not unknowns. p (the PCG's pair of directions) is only
+    passed to ``op_apply``, which does not read it with beta = 0: the first direction is z."""
     c = padded_cell(wp.tid(), x.shape[0], x.shape[1], x.shape[2])
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
@@ -143,19 +165,17 @@ def pcg_start(
     if c[0] >= 0:
         ri = wp.float64(0.0)
         if op.cell_flag[c[0], c[1], c[2]] == AIR:
-            ri = b[c[0], c[1], c[2]] - op_apply(x, op, c)
+            ri = b[c[0], c[1], c[2]] - op_apply(x, p, 0, wp.float64(0.0), op, c)  # A x
             r[c[0], c[1], c[2]] = ri
             if z_mode == Z_JACOBI:
                 zi = ri / op_diag(op, c)
                 z[c[0], c[1], c[2]] = zi
-                p[c[0], c[1], c[2]] = zi
                 rz = ri * zi
             rr = ri * ri
             bb = b[c[0], c[1], c[2]] * b[c[0], c[1], c[2]]
         else:
             r[c[0], c[1], c[2]] = wp.float64(0.0)
             z[c[0], c[1], c[2]] = wp.float64(0.0)
-            p[c[0], c[1], c[2]] = wp.float64(0.0)
         if z_mode == Z_RED_FROM_ZERO:
             z[c[0], c[1], c[2]] = red_from_zero(ri, mg_diag[c[0], c[1], c[2]], c[0], c[1], c[2])
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(RZ,))
@@ -199,30 +219,38 @@ def pcg_check(
 
 @wp.kernel
 def pcg_matvec(
-    p: wp.array3d(dtype=wp.float64),
+    z: wp.array3d(dtype=wp.float64),
+    p: wp.array4d(dtype=wp.float64),
     op: SevenPointOperator,
     q: wp.array3d(dtype=wp.float64),
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """q = A p and pAp (the sum was cleared by the pcg_check before)."""
+    """The direction p = z + beta p (beta from pcg_check, 0 in the first iteration) into the other of p's two
+    buffers, q = A p and pAp (the sum was cleared by the pcg_check before). A cell's p is computed again by
+    each of its neighbours from z and the last p, the same expression, so q is A of the stored p to the bit;
+    writing it where nobody reads saves the separate direction pass over the grid."""
     if state[DONE] != 0:
         return
-    c = padded_cell(wp.tid(), p.shape[0], p.shape[1], p.shape[2])
+    old = state[ITERATIONS] % 2
+    beta = scalars[BETA]
+    c = padded_cell(wp.tid(), z.shape[0], z.shape[1], z.shape[2])
     pq = wp.float64(0.0)
     if c[0] >= 0:
+        pi = direction(z, p, old, beta, c)
         qi = wp.float64(0.0)
         if op.cell_flag[c[0], c[1], c[2]] == AIR:
-            qi = op_apply(p, op, c)
+            qi = op_apply(z, p, old, beta, op, c)
+        p[1 - old, c[0], c[1], c[2]] = pi
         q[c[0], c[1], c[2]] = qi
-        pq = p[c[0], c[1], c[2]] * qi
+        pq = pi * qi
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(pq)), offset=(PAP,))
 
 
 @wp.kernel
 def pcg_update(
     op: SevenPointOperator,
-    p: wp.array3d(dtype=wp.float64),
+    p: wp.array4d(dtype=wp.float64),
     q: wp.array3d(dtype=wp.float64),
     x: wp.array3d(dtype=wp.float64),
     r: wp.array3d(dtype=wp.float64),
@@ -232,11 +260,13 @@ def pcg_update(
     scalars: wp.array(dtype=wp.float64),
     state: wp.array(dtype=wp.int32),
 ):
-    """alpha = rz / pAp; x += alpha p; r -= alpha q; sums rr; with ``Z_JACOBI`` also z = D^-1 r and rz_new,
-    with ``Z_RED_FROM_ZERO`` z = the V-cycle's first red half sweep (as ``pcg_start``)."""
+    """alpha = rz / pAp; x += alpha p (the buffer pcg_matvec wrote); r -= alpha q; sums rr; with ``Z_JACOBI``
+    also z = D^-1 r and rz_new, with ``Z_RED_FROM_ZERO`` z = the V-cycle's first red half sweep (as
+    ``pcg_start``)."""
     if state[DONE] != 0:
         return
-    c = padded_cell(wp.tid(), p.shape[0], p.shape[1], p.shape[2])
+    new = 1 - state[ITERATIONS] % 2
+    c = padded_cell(wp.tid(), x.shape[0], x.shape[1], x.shape[2])
     rz = wp.float64(0.0)
     rr = wp.float64(0.0)
     pap = scalars[PAP]
@@ -245,7 +275,7 @@ def pcg_update(
         alpha = scalars[RZ] / pap
     if c[0] >= 0:
         if op.cell_flag[c[0], c[1], c[2]] == AIR:
-            x[c[0], c[1], c[2]] = x[c[0], c[1], c[2]] + alpha * p[c[0], c[1], c[2]]
+            x[c[0], c[1], c[2]] = x[c[0], c[1], c[2]] + alpha * p[new, c[0], c[1], c[2]]
             ri = r[c[0], c[1], c[2]] - alpha * q[c[0], c[1], c[2]]
             r[c[0], c[1], c[2]] = ri
             if z_mode == Z_JACOBI:
@@ -258,20 +288,6 @@ def pcg_update(
             z[c[0], c[1], c[2]] = red_from_zero(ri, mg_diag[c[0], c[1], c[2]], c[0], c[1], c[2])
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rz)), offset=(RZ_NEW,))
     wp.tile_atomic_add(scalars, wp.tile_sum(wp.tile(rr)), offset=(RR,))
-
-
-@wp.kernel
-def pcg_direction(
-    z: wp.array3d(dtype=wp.float64),
-    p: wp.array3d(dtype=wp.float64),
-    scalars: wp.array(dtype=wp.float64),
-    state: wp.array(dtype=wp.int32),
-):
-    """p = z + beta p (beta from pcg_check)."""
-    if state[DONE] != 0:
-        return
-    i, j, k = wp.tid()
-    p[i, j, k] = z[i, j, k] + scalars[BETA] * p[i, j, k]
 
 
 class PCG:
@@ -287,9 +303,9 @@ class PCG:
     ) -> None:
         """``preconditioner``: None for Jacobi (fused into the CG kernels), or an object whose
         ``prepare(cell_flag, open_count, c0, c1, dirichlet)`` runs once per solve and whose
-        ``apply(r, z, state, scalars, slot, set_direction, p)`` launches z = M^-1 r for a symmetric positive
-        definite M and adds r.z into scalars[slot] (and sets p = z with ``set_direction``), idling once
-        ``state[0]`` is set (``multigrid.Multigrid``)."""
+        ``apply(r, z, state, scalars, slot, first_done)`` launches z = M^-1 r for a symmetric positive
+        definite M and adds r.z into scalars[slot], idling once ``state[0]`` is set
+        (``multigrid.Multigrid``)."""
         self.launcher = launcher
         self.preconditioner = preconditioner
         self.phase = phase
@@ -299,7 +315,10 @@ class PCG:
         self.padded = padded(self.n)
         self.r = wp.zeros(shape, dtype=wp.float64, device=dev)
         self.z = wp.zeros(shape, dtype=wp.float64, device=dev)
-        self.p = wp.zeros(shape, dtype=wp.float64, device=dev)
+        self.p_pair = wp.zeros((2, *shape), dtype=wp.float64, device=dev)
+        """The directions of two iterations in a row: pcg_matvec reads the last from one buffer and writes
+        this one's into the other (``ITERATIONS`` % 2 picks), so no thread overwrites a p another reads."""
+
         self.q = wp.zeros(shape, dtype=wp.float64, device=dev)
         self.scalars = wp.zeros(8, dtype=wp.float64, device=dev)
         self.state = wp.zeros(2, dtype=wp.int32, device=dev)
@@ -327,11 +346,11 @@ class PCG:
         z_mode = Z_JACOBI if mg is None else Z_RED_FROM_ZERO
         mg_diag = self.z if mg is None else mg.diag[0]  # read only with Z_RED_FROM_ZERO
 
-        def precondition(slot: int, start: int) -> None:
-            """z = M^-1 r and r.z into scalars[slot] (and p = z at the start), after the kernel that wrote r
-            did the V-cycle's first half sweep."""
+        def precondition(slot: int) -> None:
+            """z = M^-1 r and r.z into scalars[slot], after the kernel that wrote r did the V-cycle's first
+            half sweep."""
             if mg is not None:
-                mg.apply(self.r, self.z, self.state, self.scalars, slot, start, self.p, first_done=True)
+                mg.apply(self.r, self.z, self.state, self.scalars, slot, first_done=True)
 
         L.launch(self.phase, pcg_reset, 1, [self.scalars, self.state, wp.float64(tol)])
         if mg is not None:
@@ -340,30 +359,29 @@ class PCG:
             self.phase,
             pcg_start,
             self.padded,
-            [x, b, op, z_mode, mg_diag, self.r, self.z, self.p, self.scalars],
+            [x, b, op, z_mode, mg_diag, self.r, self.z, self.p_pair, self.scalars],
             block_dim=BLOCK,
         )
         L.launch(self.phase, pcg_check, 1, [self.scalars, self.state, self.not_done, max_iterations, 0])
-        precondition(RZ, 1)
+        precondition(RZ)
 
         def iteration() -> None:
             L.launch(
                 self.phase,
                 pcg_matvec,
                 self.padded,
-                [self.p, op, self.q, self.scalars, self.state],
+                [self.z, self.p_pair, op, self.q, self.scalars, self.state],
                 block_dim=BLOCK,
             )
             L.launch(
                 self.phase,
                 pcg_update,
                 self.padded,
-                [op, self.p, self.q, x, self.r, z_mode, mg_diag, self.z, self.scalars, self.state],
+                [op, self.p_pair, self.q, x, self.r, z_mode, mg_diag, self.z, self.scalars, self.state],
                 block_dim=BLOCK,
             )
-            precondition(RZ_NEW, 0)
+            precondition(RZ_NEW)
             L.launch(self.phase, pcg_check, 1, [self.scalars, self.state, self.not_done, max_iterations, 1])
-            L.launch(self.phase, pcg_direction, self.shape, [self.z, self.p, self.scalars, self.state])
 
         if self.use_while:
             wp.capture_while(self.not_done, iteration)

@@ -151,6 +151,7 @@ class AirSystem(AirDiagnosticsMixin, System):
                 self.static_flag.numpy().copy(),
                 sweeps=air.multigrid_sweeps,
                 flags_static=self.flags_static,
+                fused_cells=air.multigrid_fused_cells,
             )
             if self.flags_static:  # the levels of the pressure operator, once (``Multigrid.prepare``)
                 mg.prepare(self.cell_flag, self.open_count, **self.pressure_operator())

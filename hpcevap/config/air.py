@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 from hpcevap.config.base import (
     Fraction,
     NonNegativeFloat,
+    NonNegativeInt,
     PositiveFloat,
     PositiveInt,
     Section,
@@ -128,6 +129,11 @@ class AirConfig(Section):
     """Red-black Gauss-Seidel sweeps before and after the coarse correction on each level. Two: the PCG then
     needs 7 iterations where one sweep needed 12 (SCA Logo Tex at 64^3, the mirror's thin gap), 6 for 9
     (Drop), for fewer level-0 passes and launches in all (docs/performance.md)."""
+    multigrid_fused_cells: NonNegativeInt = 512
+    """The multigrid's levels below the finest of at most this many cells run as one kernel of one block
+    (a block synchronisation between their passes, the same arithmetic: the same result to the bit); 0: each
+    pass of each level is its own launch. 512 fuses 8^3 and below; 4,096 fuses 16^3 too, a few launches
+    fewer a V-cycle for a longer single-block kernel (docs/performance.md)."""
     diffusion_scheme: Literal["auto", "implicit"] = "auto"
     """auto: a scalar whose dt D / h^2 is at most 1/12 diffuses by forward Euler (the Fick fluxes of the cells
     themselves, no solve: every coefficient of the update positive and every mode decaying), a larger one by

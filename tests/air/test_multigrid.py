@@ -111,8 +111,10 @@ def test_residual_restriction_and_correction_equal_the_separate_passes() -> None
     wp.launch(mg.residual, shape, [0, r, z, grid.diag[0], *w, 1, c1, weighted, state], device=DEV)
     op = set_operator(SevenPointOperator(), flag, open_count, 0.0, c1, True)
     az = wp.zeros(shape, dtype=wp.float64, device=DEV)
-    scalars = wp.zeros(8, dtype=wp.float64, device=DEV)
-    wp.launch(pcg_matvec, padded(z0.size), [z, op, az, scalars, state], block_dim=BLOCK, device=DEV)
+    scalars = wp.zeros(8, dtype=wp.float64, device=DEV)  # beta = 0: the direction is z, and q = A z
+    directions = wp.zeros((2, *shape), dtype=wp.float64, device=DEV)
+    inputs = [z, directions, op, az, scalars, state]
+    wp.launch(pcg_matvec, padded(z0.size), inputs, block_dim=BLOCK, device=DEV)
     ref = r0 - az.numpy()
     # The same sums in a different order: round-off only (terms ~c1 = 1e4, 8 of them).
     assert np.abs(res.numpy()[red] - ref[red]).max() <= 1e-10
@@ -152,12 +154,10 @@ def _vcycle(shape, solid_fraction: float, open_x_max: bool):
     c1 = 1.0 / 0.01**2
     grid.prepare(flag, open_count, 0.0, c1, open_x_max)
     scalars = wp.zeros(8, dtype=wp.float64, device=DEV)
-    p = wp.zeros(shape, dtype=wp.float64, device=DEV)
 
     def apply(r: np.ndarray) -> np.ndarray:
         z = wp.zeros(shape, dtype=wp.float64, device=DEV)
-        grid.apply(wp.array(r, dtype=wp.float64, device=DEV), z, state, scalars, 0, 1, p)
-        assert np.array_equal(p.numpy(), z.numpy())  # p = z at the start of a solve
+        grid.apply(wp.array(r, dtype=wp.float64, device=DEV), z, state, scalars, 0)
         return z.numpy().copy()
 
     return grid, static == 0, apply
@@ -235,19 +235,28 @@ def test_iterations_do_not_grow_with_the_grid() -> None:
 
 @pytest.mark.parametrize("device", [d.alias for d in wp.get_devices()])
 def test_fused_coarse_levels_give_the_launched_vcycle_to_the_bit(device: str) -> None:
-    """``fused_cycle`` runs the levels of at most ``FUSED_CELLS`` cells in one block: the same passes in the
+    """``fused_cycle`` runs the levels of at most ``fused_cells`` cells in one block: the same passes in the
     same order as their separate launches, each cell's arithmetic unchanged, and red-black half sweeps
     whose cells depend only on the other color, so the V-cycle is the same to the bit on every device
-    (on a GPU with 256 threads striding the cells, on the CPU with one). Grids with 1, 2 and 3 fused
-    levels, a long channel's flat coarsest level (k = 7 coarsest sweeps), one and two sweeps, random solids
-    and an open face."""
-    for shape, fused in (((12, 10, 8), 2), ((32, 32, 32), 3), ((64, 8, 8), 2), ((24, 24, 8), 1)):
+    (on a GPU with 256 threads striding the cells, on the CPU with one). Grids with 1, 2, 3 and (16^3
+    fused too, ``air.multigrid_fused_cells = 4096``) 4 fused levels, a long channel's flat coarsest level
+    (k = 7 coarsest sweeps), one and two sweeps, random solids and an open face."""
+    cases = (
+        ((12, 10, 8), mg.FUSED_CELLS, 2),
+        ((32, 32, 32), mg.FUSED_CELLS, 3),
+        ((32, 32, 32), 4096, 4),
+        ((64, 8, 8), mg.FUSED_CELLS, 2),
+        ((24, 24, 8), mg.FUSED_CELLS, 1),
+    )
+    for shape, fused_cells, fused in cases:
         for sweeps in (1, 2):
             static = _flags(shape, 0.15)
             launcher = KernelLauncher(device)
             grids = [
-                mg.Multigrid(launcher, "test", _face_types(shape, True), static, sweeps=sweeps, fuse=f)
-                for f in (True, False)
+                mg.Multigrid(
+                    launcher, "test", _face_types(shape, True), static, sweeps=sweeps, fused_cells=cells
+                )
+                for cells in (fused_cells, 0)
             ]
             assert grids[0].levels - grids[0].fused_from == fused and grids[1].fused_from is None
             flag = wp.array(static, dtype=wp.int32, device=device)
@@ -260,9 +269,9 @@ def test_fused_coarse_levels_give_the_launched_vcycle_to_the_bit(device: str) ->
             out = []
             for grid in grids:
                 grid.prepare(flag, open_count, 0.0, 1.0e4, True)
-                z, p = (wp.zeros(shape, dtype=wp.float64, device=device) for _ in range(2))
+                z = wp.zeros(shape, dtype=wp.float64, device=device)
                 scalars = wp.zeros(8, dtype=wp.float64, device=device)
-                grid.apply(r, z, wp.zeros(2, dtype=wp.int32, device=device), scalars, 0, 1, p)
+                grid.apply(r, z, wp.zeros(2, dtype=wp.int32, device=device), scalars, 0)
                 out.append((z.numpy(), scalars.numpy()[0], [a.numpy() for a in grid.z[1:]]))
             assert np.any(out[0][0] != 0.0)
             assert np.array_equal(out[0][0], out[1][0]), (shape, sweeps)
@@ -282,8 +291,8 @@ def _red_from_zero_all(
 @pytest.mark.parametrize("device", [d.alias for d in wp.get_devices()])
 def test_a_vcycle_entered_after_its_first_half_sweep_is_the_whole_vcycle(device: str) -> None:
     """The PCG kernels that write r also write z = the V-cycle's first pass (``pcg.red_from_zero``, the red
-    half sweep of level 0 from z = 0), and the V-cycle then starts at its second (``first_done``): z, r.z
-    and p to the bit against the V-cycle from z = 0, for several levels and a single one, one and two
+    half sweep of level 0 from z = 0), and the V-cycle then starts at its second (``first_done``): z and r.z
+    to the bit against the V-cycle from z = 0, for several levels and a single one, one and two
     sweeps, random solids and an open face."""
     for shape in ((12, 10, 8), (3, 3, 3), (24, 24, 8)):
         for sweeps in (1, 2):
@@ -300,14 +309,13 @@ def test_a_vcycle_entered_after_its_first_half_sweep_is_the_whole_vcycle(device:
             )
             out = []
             for first_done in (False, True):
-                z, p = (wp.full(shape, 7.0, dtype=wp.float64, device=device) for _ in range(2))
+                z = wp.full(shape, 7.0, dtype=wp.float64, device=device)
                 if first_done:
                     wp.launch(_red_from_zero_all, shape, [r, grid.diag[0], z], device=device)
                 scalars = wp.zeros(8, dtype=wp.float64, device=device)
                 state = wp.zeros(2, dtype=wp.int32, device=device)
-                grid.apply(r, z, state, scalars, 0, 1, p, first_done=first_done)
-                out.append((z.numpy(), scalars.numpy()[0], p.numpy()))
+                grid.apply(r, z, state, scalars, 0, first_done=first_done)
+                out.append((z.numpy(), scalars.numpy()[0]))
             assert np.any(out[0][0] != 0.0)
             assert np.array_equal(out[0][0], out[1][0]), (shape, sweeps)
             assert out[0][1] == out[1][1]
-            assert np.array_equal(out[0][2], out[1][2])
