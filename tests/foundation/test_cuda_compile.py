@@ -3,7 +3,8 @@ and ``wp.compile_aot_module`` builds a module's CUDA code for an architecture wi
 the CPU suite runs is thus also compiled the way a card would compile it (the tile reductions, the block
 lanes, the fused multigrid block), and the registers each kernel takes are read from the cubin: a block of
 n threads launches only if n x registers fits an SM's 65,536 (CUDA's "too many resources requested"; the
-compiler is free to take up to 255 a thread, since no kernel declares launch bounds).
+compiler is free to take up to 255 a thread, since no kernel declares launch bounds; hpcevap builds them
+without the grid-stride loop, ``hpcevap/__init__.py``, for about half that).
 
 sm_90: the H100 and H200 the benchmarks run on."""
 
