@@ -34,15 +34,21 @@ from .synthetic import DEVICE, f32, f64, i32, make_grid, pairs_for, vec3
 
 
 def test_inclusive_scan_matches_numpy():
+    """One tile, a partial last tile, several tiles (a second level) and a third level (more than TILE
+    tiles), against NumPy's cumsum: integer sums, so exact. Launches: 1 up to TILE, 3 up to TILE^2, 5
+    above."""
     rng = np.random.default_rng(8)
     launcher = KernelLauncher(DEVICE)
-    for n in (1, 2, 7, 64, 1000):
+    for n, launches in ((1, 1), (2, 1), (7, 1), (1000, 1), (1024, 1), (1025, 3), (32_768, 3), (1_050_000, 5)):
         flags = rng.integers(0, 2, n).astype(np.int32)
         scan = InclusiveScan(n, DEVICE)
         wp.copy(scan.flags, i32(flags))
+        before = launcher.count("exchange.test")
         out = scan.run(launcher, "exchange.test")
         assert out is scan.result
+        assert launcher.count("exchange.test") - before == launches == scan.launches()
         np.testing.assert_array_equal(out.numpy()[:n], np.cumsum(flags))
+        np.testing.assert_array_equal(scan.flags.numpy(), flags)  # left as it was
 
 
 def emission(
