@@ -528,8 +528,9 @@ each, and their launches, not their bytes, set their time on a GPU (a V-cycle at
 of its 53 launches are at 8^3, 4^3 and 2^3)."""
 FUSED_MAX_THREADS = 256
 """The most threads of the ``fused_cycle`` block: a pair of cells each on its first level up to 8^3, more
-pairs each above. Compiled for sm_90 the kernel takes 248 registers a thread (Warp 1.19, the cubin's
-EIATTR_REGCOUNT), and an SM's 65,536 registers hold 264 such threads: a block of 512 would not launch."""
+pairs each above. Compiled for sm_90 the kernel takes 166 registers a thread (Warp 1.19 without the
+grid-stride loop, the cubin's EIATTR_REGCOUNT; 248 with it), and an SM's 65,536 registers hold 394 such
+threads: a block of 512 would not launch (tests/foundation/test_cuda_compile.py)."""
 
 
 @wp.struct
