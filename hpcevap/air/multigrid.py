@@ -529,7 +529,7 @@ of its 53 launches are at 8^3, 4^3 and 2^3)."""
 FUSED_MAX_THREADS = 256
 """The most threads of the ``fused_cycle`` block: a pair of cells each on its first level up to 8^3, more
 pairs each above. Compiled for sm_90 the kernel takes 166 registers a thread (Warp 1.19 without the
-grid-stride loop, the cubin's EIATTR_REGCOUNT; 248 with it), and an SM's 65,536 registers hold 394 such
+grid-stride loop, the cubin's EIATTR_REGCOUNT; 248 with it), and an SM's 65,536 registers hold 384 such
 threads: a block of 512 would not launch (tests/foundation/test_cuda_compile.py)."""
 
 
