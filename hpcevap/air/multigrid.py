@@ -754,13 +754,13 @@ class Multigrid:
         """Threads of the ``fused_cycle`` block: 1 where a block has one lane (``launch.one_lane``), else
         the power of two (at least a warp, at most FUSED_MAX_THREADS) that gives each pair of cells of the
         first fused level a thread."""
-        if self.fused_from is not None and not one_lane(wp.get_device(dev)):
-            pairs = int(np.prod(self.pairs[self.fused_from]))
-            self.fused_threads = 32
-            while self.fused_threads < min(pairs, FUSED_MAX_THREADS):
-                self.fused_threads *= 2
         if self.fused_from is not None:
             self.fused = self._fused_levels(range(self.fused_from, len(shapes)), dev)
+            if not one_lane(wp.get_device(dev)):
+                pairs = int(np.prod(self.pairs[self.fused_from]))
+                self.fused_threads = 32
+                while self.fused_threads < min(pairs, FUSED_MAX_THREADS):
+                    self.fused_threads *= 2
 
     def _fused_levels(self, levels: range, dev: object) -> FusedLevels:
         """Pointers to the fused levels' arrays (allocated above, never moved)."""
